@@ -82,6 +82,29 @@ def test_pose_in_the_wrong_unit_is_caught():
         parse_config(data)
 
 
+def test_metres_given_as_mm_are_caught_and_the_fix_is_named():
+    data = paper_data()
+    metres = {"start": [0.1875, 0.108, 0.0], "goal": [0.2175, 0.108, 0.0]}
+    data["move"].update(units="mm", **metres)
+    with pytest.raises(ConfigError, match=r"move\.units = \"m\"") as error:
+        parse_config(data)
+    message = str(error.value)
+    assert "move.start" in message and "below 1 mm" in message and "rule:" in message
+    # The fix the message names gives the paper's start (the base centroid) in SI.
+    data["move"]["units"] = "m"
+    assert parse_config(data).move.start == (0.1875, 0.108, 0.0)
+    # One coordinate of either pose at 1 mm or more: a genuine mm move near O_1 is accepted.
+    data["move"].update(units="mm", goal=[1.0, 0.1, 0.0])
+    assert parse_config(data).move.goal == pytest.approx((1e-3, 1e-4, 0.0))
+
+
+def test_mm_given_as_metres_name_the_fix():
+    data = paper_data()
+    data["move"]["units"] = "m"  # the example's numbers are mm: 187.5 "m"
+    with pytest.raises(ConfigError, match=r"move\.start.*move\.units = \"mm\""):
+        parse_config(data)
+
+
 def test_fixed_time_objectives_need_a_duration():
     data = paper_data()
     data["objective"] = {"kind": "vibration"}

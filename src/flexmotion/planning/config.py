@@ -46,6 +46,10 @@ WEIGHT_KEYS = ("time", "energy", "torque_rate", "vibration")
 
 LENGTH_UNITS = {"mm": 1e-3, "m": 1.0}
 ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
+#: Under ``units = "mm"``, a move whose x and y all lie below this (mm) is metres given by
+#: mistake (:func:`_check_metres_as_mm`); under ``"m"``, poses beyond ``POSE_SLIP_M`` are mm.
+METRES_AS_MM = 1.0
+POSE_SLIP_M = 10.0
 
 #: Limit keys (names of :class:`flexmotion.robots.Limits`), their SI unit and valid range
 #: ``(low, high)``, both exclusive of zero; the ranges catch unit slips (mm for m, MPa for Pa).
@@ -381,14 +385,39 @@ def _parse_move(table: Mapping[str, Any]) -> Move:
     goal = _pose(table["goal"], "move.goal", length, angle)
     # A pose 1000× too large or small is the usual unit slip; the robots reach ~0.1–1 m.
     for key, pose in (("move.start", start), ("move.goal", goal)):
-        if max(abs(pose[0]), abs(pose[1])) > 10.0:
+        if max(abs(pose[0]), abs(pose[1])) > POSE_SLIP_M:
+            hint = ("these look like millimetres — set `move.units = \"mm\"`"
+                    if table["units"] == "m" else "is `move.units` right?")
             raise ConfigError(
-                f"`{key}` = {table[key.split('.')[1]]!r} {table['units']} is more than 10 m "
-                f"from the origin; is `move.units` right (valid: 'mm', 'm')?"
+                f"`{key}` = {table[key.split('.')[1]]!r} {table['units']} is more than "
+                f"{POSE_SLIP_M:g} m from the origin; {hint} (rule: a pose beyond "
+                f"{POSE_SLIP_M:g} m is a unit slip; valid units: 'mm', 'm')"
             )
+    _check_metres_as_mm(table, start, goal)
     if math.dist(start, goal) == 0.0:
         raise ConfigError(f"`move.goal` equals `move.start` ({table['goal']!r}): nothing to do")
     return Move(start=start, goal=goal)
+
+
+def _check_metres_as_mm(table: Mapping[str, Any], start, goal) -> None:
+    """Refuse a move in ``mm`` whose x and y all lie below ``METRES_AS_MM`` mm.
+
+    The frame's origin is the base joint O_1 (MODEL.md §2): such a move keeps the platform
+    centre within 1 mm of that joint, on top of the motor, with chain 1 folded back on
+    itself — no usable move of the reference robot (whose workspace spans ~50–330 mm in x)
+    looks like that, while metres written under ``units = "mm"`` always do.
+    """
+    if table["units"] != "mm":
+        return
+    coordinates = [abs(v) * 1e3 for pose in (start, goal) for v in pose[:2]]
+    if max(coordinates) < METRES_AS_MM:
+        raise ConfigError(
+            f"`move.start` = {table['start']!r} and `move.goal` = {table['goal']!r} with "
+            f"`move.units` = 'mm': every x and y is below {METRES_AS_MM:g} mm, i.e. the move "
+            "would stay within 1 mm of the base joint O_1 at the origin; these look like "
+            "metres — set `move.units = \"m\"` (rule: under 'mm' a move whose x and y are "
+            f"all below {METRES_AS_MM:g} is taken for metres; valid units: 'mm', 'm')"
+        )
 
 
 def _parse_robot(table: Mapping[str, Any], base: Path | None) -> RobotOptions:
