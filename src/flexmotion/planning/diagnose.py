@@ -33,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from flexmotion import ocp
-from flexmotion.errors import ConfigError
+from flexmotion.errors import ConfigError, SingularityError
 from flexmotion.ocp.solution import node_derivatives
 from flexmotion.planning.guess import quintic_guess
 from flexmotion.planning.problem import (
@@ -47,6 +47,7 @@ __all__ = [
     "RELAXABLE",
     "ElasticResult",
     "Violation",
+    "check_line_crossings",
     "constraint_violations",
     "elastic_limits",
     "explain_failure",
@@ -84,6 +85,72 @@ RETRY_STATUSES = ("Restoration_Failed", "Maximum_Iterations_Exceeded",
 RETRY_FACTORS = (1.4, 0.7, 2.0)
 
 _SYMBOL = {"dx": "Δx", "dy": "Δy"}
+#: Poses on the straight line of a move at which the sign of det ∂g/∂η is compared.
+CROSSING_SAMPLES = 201
+#: Bisection steps that locate a crossing between two samples.
+CROSSING_BISECTIONS = 30
+
+
+def _closure_determinants(robot, poses: np.ndarray) -> np.ndarray:
+    """det ∂g/∂η at poses (3, n) with straight links, (n,)."""
+    q = np.vstack([poses, np.zeros((robot.nq - 3, poses.shape[1]))])
+    theta = np.asarray(robot.theta.map(q.shape[1])(q))
+    _, dg_deta, _ = robot.closure.map(q.shape[1])(q, theta)
+    blocks = np.asarray(dg_deta).reshape(3, q.shape[1], 3).transpose(1, 0, 2)
+    return np.linalg.det(blocks)
+
+
+def check_line_crossings(robot, move, *, samples: int = CROSSING_SAMPLES) -> None:
+    """Raise SingularityError if the straight line of ``move`` crosses a parallel singularity.
+
+    A pointwise check (the singularity measure above its tolerance at sampled poses) misses
+    a crossing that falls between two samples: a turn of the platform at the base centroid
+    from 0 to −1.15 rad passes through the pose where the three passive rods meet in one
+    point (at −0.85 rad) while the singularity measure at each of 21 samples is at least
+    0.015, fifteen times its tolerance. There
+    det ∂g/∂η, the closure Jacobian in the platform pose, changes sign (a type II
+    singularity, Gosselin & Angeles 1990), so a sign change between neighbouring samples is
+    a crossing wherever it falls; bisection locates it for the message.
+
+    Parameters
+    ----------
+    robot : Robot3RRR
+        Its ``theta`` and ``closure`` functions; the poses must be reachable (checked before).
+    move : Move
+    samples : int
+        Poses compared along the line.
+
+    Raises
+    ------
+    SingularityError
+        Naming the pose (mm, deg) where the line crosses and its fraction of the way.
+    """
+    start, goal = np.asarray(move.start, float), np.asarray(move.goal, float)
+
+    def poses(s):
+        return start[:, None] + (goal - start)[:, None] * np.atleast_1d(s)
+
+    fractions = np.linspace(0.0, 1.0, samples)
+    signs = np.sign(_closure_determinants(robot, poses(fractions)))
+    changes = np.nonzero(signs[1:] * signs[:-1] <= 0)[0]
+    if changes.size == 0:
+        return
+    j = int(changes[0])
+    low, high = fractions[j], fractions[j + 1]
+    for _ in range(CROSSING_BISECTIONS):
+        mid = 0.5 * (low + high)
+        if np.sign(_closure_determinants(robot, poses(mid))[0]) == signs[j]:
+            low = mid
+        else:
+            high = mid
+    eta = poses(0.5 * (low + high))[:, 0]
+    raise SingularityError(
+        f"the straight line from start to goal (the initial guess) crosses a parallel "
+        f"singularity at ({1e3 * eta[0]:.3f} mm, {1e3 * eta[1]:.3f} mm, "
+        f"{math.degrees(eta[2]):.3f}°), {100 * low:.1f} % of the way: the passive rods meet "
+        "in one point there (det ∂g/∂η changes sign); split the move at a pose on one side "
+        "or choose another goal orientation"
+    )
 
 
 @dataclass(frozen=True)

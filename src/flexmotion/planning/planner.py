@@ -32,7 +32,7 @@ from flexmotion.planning.config import (
     ObjectiveOptions,
     SolverOptions,
 )
-from flexmotion.planning.diagnose import explain_failure
+from flexmotion.planning.diagnose import check_line_crossings, explain_failure
 from flexmotion.planning.guess import quintic_guess
 from flexmotion.planning.problem import PointToPoint
 from flexmotion.planning.verify import Verification, active_constraints, verify_plan
@@ -275,6 +275,7 @@ class Planner:
                 f"the straight line from start {_mm(move.start)} to goal {_mm(move.goal)} "
                 f"(the initial guess) leaves the usable workspace: {exc}"
             ) from None
+        check_line_crossings(robot, move)  # a singularity crossed between the samples
 
     # ------------------------------------------------------------------ solving
     def solver(self, mesh: ocp.Mesh, problem, guess) -> tuple[ocp.Solver, float]:
