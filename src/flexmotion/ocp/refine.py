@@ -19,6 +19,15 @@ between p and h:
   location becomes a subinterval of its own, so a switch is isolated in few iterations.
   An interval with too few points for the decay fit counts as nonsmooth when it jumps.
 
+**Bang-bang switches** (:mod:`flexmotion.ocp.switches`, on by default): the GPOPS-II estimate
+does not bound the error of a switch located inside an interval. Where a control the
+Hamiltonian is linear in jumps between its bounds, a breakpoint is put on the
+impulse-equivalent switching time (an existing one moved there, or an interval split), and the
+problem re-solved until no switch is farther than ``switch_tolerance`` of the horizon from a
+breakpoint (detection after Agamawi, Hager & Rao, AIAA SciTech 2020; a fixed-point iteration
+in the spirit of the nonsmoothness location of Liu, Hager & Rao 2015). The loop stops for the
+tolerance only when the error estimate is met *and* the switches have settled.
+
 Intervals are never merged or reduced (Liu, Hager & Rao's mesh size reduction is left out:
 without a guarantee it can undo a split and make the loop cycle). Each NLP is warm-started
 from the previous solution. The loop stops when the estimate meets the tolerance, at the
@@ -30,7 +39,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, MutableMapping
+from collections.abc import Mapping, MutableMapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Literal
 
@@ -42,6 +51,13 @@ from flexmotion.ocp.mesh import Mesh
 from flexmotion.ocp.problem import Problem
 from flexmotion.ocp.solution import Solution
 from flexmotion.ocp.solve import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE, Solver
+from flexmotion.ocp.switches import (
+    Switch,
+    locate_switches,
+    place_switches,
+    switch_intervals,
+    switch_offsets,
+)
 
 __all__ = [
     "ESTIMATES",
@@ -61,6 +77,7 @@ ESTIMATES = ("collocation", "simulation", "both")
 REASONS = ("tolerance", "iteration_limit", "nlp_failure", "point_budget")
 STALL_RATIO = 0.5  # a raised degree must at least halve an interval's error, else it splits
 MIN_PIECE_FRACTION = 1e-3  # new breakpoints closer than this (of the interval) are merged
+SWITCH_TOLERANCE_RATIO = 0.1  # default switch_tolerance = this * tolerance (of the horizon)
 
 
 @dataclass(frozen=True)
@@ -98,6 +115,14 @@ class Refinement:
         in a state driven by the control alone (``tau' = u``), which then needs every switch
         isolated in a very narrow interval. False (default) is the published GPOPS-II
         estimate; states further down an integrator chain see a switch either way.
+    switches : bool
+        Put a breakpoint on every bang-bang switch and re-solve until the switches stop moving
+        (:mod:`flexmotion.ocp.switches`). Acts only on controls the Hamiltonian is linear in
+        that jump between their bounds; other problems are refined as without it.
+    switch_tolerance : float, optional
+        A switch has settled when it is this close (as a fraction of the horizon) to a
+        breakpoint; refinement does not stop for the tolerance before all have. Default
+        ``SWITCH_TOLERANCE_RATIO * tolerance``.
     """
 
     tolerance: float = 1e-6
@@ -110,6 +135,15 @@ class Refinement:
     simulation_rtol: float = 1e-10
     costate: bool = True
     clip_controls: bool = False
+    switches: bool = True
+    switch_tolerance: float | None = None
+
+    @property
+    def switch_settle(self) -> float:
+        """The switch tolerance in effect (fraction of the horizon)."""
+        if self.switch_tolerance is None:
+            return SWITCH_TOLERANCE_RATIO * self.tolerance
+        return float(self.switch_tolerance)
 
     def __post_init__(self):
         if not (isinstance(self.tolerance, int | float) and 0 < self.tolerance < 1):
@@ -131,13 +165,18 @@ class Refinement:
             raise ConfigError(f"`smoothness` must be a number > 0, got {self.smoothness!r}")
         if self.estimate not in ESTIMATES:
             raise ConfigError(f"`estimate` must be one of {ESTIMATES}, got {self.estimate!r}")
-        for name in ("costate", "clip_controls"):
+        for name in ("costate", "clip_controls", "switches"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"`{name}` must be a bool, got {getattr(self, name)!r}")
         if not (isinstance(self.simulation_rtol, int | float) and 0 < self.simulation_rtol < 1):
             raise ConfigError(
                 f"`simulation_rtol` must be a number in (0, 1), got {self.simulation_rtol!r}"
             )
+        tol = self.switch_tolerance
+        if tol is not None and (
+            isinstance(tol, bool) or not isinstance(tol, int | float) or not 0 < tol < 1
+        ):
+            raise ConfigError(f"`switch_tolerance` must be None or a number in (0, 1), got {tol!r}")
 
 
 @dataclass(frozen=True)
@@ -162,6 +201,14 @@ class MeshIteration:
         The driving error estimate per interval.
     simulation_error : float
         Largest forward-simulation error (``nan`` if not computed).
+    final_time : float
+        ``t_f`` of this solve.
+    switches : tuple of float
+        Bang-bang switching times located in this solution (empty when none or switch
+        location is off).
+    switch_offset : float
+        Largest distance of a switch from its nearest breakpoint, as a fraction of the
+        horizon (``nan`` without switches): how far the next mesh moves a breakpoint.
     """
 
     iteration: int
@@ -172,6 +219,9 @@ class MeshIteration:
     nlp_success: bool
     errors: np.ndarray = field(repr=False)
     simulation_error: float = float("nan")
+    final_time: float = float("nan")
+    switches: tuple[float, ...] = ()
+    switch_offset: float = float("nan")
 
     @property
     def intervals(self) -> int:
@@ -219,14 +269,16 @@ class RefinementHistory:
         """The history as a fixed-width table, ending with the termination reason."""
         lines = [
             f"{'iter':>4} {'intervals':>9} {'points':>6} {'max error':>10} "
-            f"{'sim error':>10} {'NLP it':>6} {'time/s':>7}"
+            f"{'sim error':>10} {'NLP it':>6} {'time/s':>7} {'t_f':>14} {'switches':>8} "
+            f"{'offset':>9}"
         ]
         for row in self.iterations:
             lines.append(
                 f"{row.iteration:>4} {row.intervals:>9} {row.points:>6} "
                 f"{_number(row.max_error):>10} {_number(row.simulation_error):>10} "
                 f"{row.nlp_iterations:>6} "
-                f"{row.solve_time:>7.2f}" + ("" if row.nlp_success else "  NLP failed")
+                f"{row.solve_time:>7.2f} {row.final_time:>14.10g} {len(row.switches):>8} "
+                f"{_number(row.switch_offset):>9}" + ("" if row.nlp_success else "  NLP failed")
             )
         lines.append(f"stopped: {self.reason} -- {self.message}")
         return "\n".join(lines)
@@ -268,6 +320,7 @@ def next_mesh(
     jump: np.ndarray | None = None,
     bracket: np.ndarray | None = None,
     previous: tuple[Mesh, np.ndarray] | None = None,
+    switches: Sequence[Switch] | None = None,
 ) -> tuple[Mesh, int, int]:
     """The refined mesh for given interval errors and smoothness indicators.
 
@@ -292,13 +345,20 @@ def next_mesh(
         The mesh before this one and its errors. An interval whose degree was raised last time
         but whose error did not fall below ``STALL_RATIO`` of its previous value is split:
         p-refinement has stalled there, whatever the decay fit says.
+    switches : sequence of Switch, optional
+        Bang-bang switches of the solution (:func:`~flexmotion.ocp.switches.locate_switches`).
+        Each one farther than ``options.switch_settle`` of the horizon from a breakpoint gets
+        one (:func:`~flexmotion.ocp.switches.place_switches`: the nearer end of its interval
+        moved onto it, or the interval split there), and the intervals that changes are left
+        out of the ph rule this time: their error comes from the misplaced switch.
 
     Returns
     -------
     mesh : Mesh
         New mesh (the same object if no interval needs refinement).
     raised, split : int
-        How many intervals were p-refined and how many h-refined.
+        How many intervals were p-refined and how many h-refined (an interval split or
+        resized for a switch counts as h-refined).
     """
     errors = np.asarray(errors, dtype=float)
     decay = np.asarray(decay, dtype=float)
@@ -308,6 +368,11 @@ def next_mesh(
             f"got {errors.shape} and {decay.shape}"
         )
     stalled = _stalled(mesh, errors, previous)
+    moving = np.zeros(0)
+    if switches:
+        offsets = switch_offsets(mesh, switches)
+        moving = np.array([s.position for s in switches])[offsets > options.switch_settle]
+        errors = np.where(switch_intervals(mesh, moving), 0.0, errors)
     breakpoints = [0.0]
     degrees: list[int] = []
     raised = split = 0
@@ -342,9 +407,11 @@ def next_mesh(
         breakpoints.extend([*inner.tolist(), end])
         degrees.extend([options.min_degree] * (inner.size + 1))
         split += 1
-    if raised == 0 and split == 0:
-        return mesh, 0, 0
-    return Mesh.from_breakpoints(breakpoints, degrees), raised, split
+    refined = mesh if raised == split == 0 else Mesh.from_breakpoints(breakpoints, degrees)
+    if moving.size:
+        refined = place_switches(refined, moving)
+        split += int(np.count_nonzero(switch_intervals(mesh, moving)))
+    return refined, raised, split
 
 
 @dataclass(frozen=True, eq=False)
@@ -520,6 +587,7 @@ def solve_adaptive(
                     solve_time=elapsed,
                     nlp_success=False,
                     errors=np.full(current.n_intervals, np.nan),
+                    final_time=solution.final_time,
                 )
             )
             reason = "nlp_failure"
@@ -540,6 +608,12 @@ def solve_adaptive(
         )
         driving = errors.driving(options.estimate, costate=options.costate)
         sim = np.max(errors.simulation) if errors.simulation is not None else math.nan
+        switches = ()
+        if options.switches:
+            switches = locate_switches(problem, current, solution.t, solution.u)
+        offsets = switch_offsets(current, switches)
+        offset = float(np.max(offsets)) if offsets.size else math.nan
+        settled = not offsets.size or offset <= options.switch_settle
         rows.append(
             MeshIteration(
                 iteration=iteration,
@@ -550,23 +624,41 @@ def solve_adaptive(
                 nlp_success=True,
                 errors=driving,
                 simulation_error=float(sim),
+                final_time=solution.final_time,
+                switches=tuple(s.time for s in switches),
+                switch_offset=offset,
             )
         )
         best = (solution, errors)
-        if np.max(driving) <= options.tolerance:
+        met = np.max(driving) <= options.tolerance
+        if met and settled:
             reason = "tolerance"
             message = (
                 f"error {np.max(driving):.2e} <= tolerance {options.tolerance:.0e} on "
                 f"{current.n_intervals} intervals, {current.n_points} points"
             )
+            if switches:
+                message += (
+                    f"; {len(switches)} switches on breakpoints (within {offset:.1e} "
+                    f"<= {options.switch_settle:.0e} of the horizon)"
+                )
             break
         if iteration == options.max_iterations:
             reason = "iteration_limit"
-            message = (
-                f"error {np.max(driving):.2e} > tolerance {options.tolerance:.0e} after "
-                f"{options.max_iterations} refinements; raise `Refinement.max_iterations` or "
-                "start from a finer mesh"
-            )
+            if met:
+                message = (
+                    f"error {np.max(driving):.2e} <= tolerance {options.tolerance:.0e}, but a "
+                    f"switch is still {offset:.1e} of the horizon from its breakpoint (> "
+                    f"switch_tolerance {options.switch_settle:.0e}) after "
+                    f"{options.max_iterations} refinements; raise `Refinement.max_iterations` "
+                    "or `Refinement.switch_tolerance`"
+                )
+            else:
+                message = (
+                    f"error {np.max(driving):.2e} > tolerance {options.tolerance:.0e} after "
+                    f"{options.max_iterations} refinements; raise `Refinement.max_iterations` "
+                    "or start from a finer mesh"
+                )
             break
         refined, _, _ = next_mesh(
             current,
@@ -576,6 +668,7 @@ def solve_adaptive(
             jump=errors.jump,
             bracket=errors.bracket,
             previous=previous,
+            switches=switches,
         )
         previous = (current, driving)
         if refined.n_points > options.max_points:
