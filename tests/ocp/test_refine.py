@@ -23,7 +23,7 @@ from flexmotion.ocp.collocation import lgr_weights
 from flexmotion.ocp.refine import Refinement, estimate_solution_errors, solve_adaptive
 
 TOLERANCE = 1e-6  # the paper's mesh accuracy, the default
-SWITCH_TOL = 1e-4  # switching times must be located to this (s)
+SWITCH_TOL = 1e-6  # switching times must be located to this (s): they sit on breakpoints
 OBJECTIVE_TOL = 1e-6  # relative objective error against the references
 LAYER_STATE_TOL = 1e-5  # hypersensitive state error in the layers (measured ~5e-8)
 
