@@ -482,7 +482,8 @@ class Solver:
         # multipliers of the unscaled constraints: scaled ones × objective scale / row scale
         lam = tr.point_rows(result["lam_g"]) * sc.objective
         defect_mult = lam[:nx] / sc.x[:, None]
-        path_mult = lam[2 * nx :] / sc.path[:, None] if sc.path.size else lam[2 * nx :]
+        first_path = nx + tr.n_dynamics_rows
+        path_mult = lam[first_path:] / sc.path[:, None] if sc.path.size else lam[first_path:]
         costates = estimate_costates(mesh, defect_mult, span, None)
         u_nodes = extrapolate_controls(mesh, u) if lay.n_u else np.zeros((0, mesh.n_nodes))
         xdot = node_derivatives(mesh, x, span)

@@ -1,23 +1,33 @@
 """Multi-interval LGR transcription of a :class:`Problem` on a :class:`Mesh` into an NLP.
 
 The decision vector (see :class:`Layout`) holds, each divided by its scale, the initial and
-final times, the static parameters, the states X at all n_nodes = n_points + 1 nodes, the
-state derivatives V at the n_points collocation points and the controls U there. With s the
-normalised node positions, t = t0 + (tf − t0)·s, φ_k the width fraction of interval k and D
-the block-diagonal Radau differentiation matrix (n_points × n_nodes, each block
-N_k × (N_k + 1) sharing its end node with the next block), the constraints read
+final times, the static parameters, the states X at all n_nodes = n_points + 1 nodes, for
+implicit dynamics the state derivatives V at the n_points collocation points, and the
+controls U there. With s the normalised node positions, t = t0 + (tf − t0)·s, φ_k the width
+fraction of interval k and D the block-diagonal Radau differentiation matrix
+(n_points × n_nodes, each block N_k × (N_k + 1) sharing its end node with the next block),
+the constraints read, for explicit dynamics ẋ = f (the standard Radau defects, Garg et al.,
+Automatica 46, 2010; Patterson & Rao, ACM TOMS 41, 2014, §3),
+
+    collocation   X·Dᵀ − (tf − t0)·F(X, U, T, p)·diag(φ/2) = 0         (n_x × n_points)
+
+and for implicit dynamics r(x, ẋ, u, t, p) = 0, with V lifted into the NLP,
 
     collocation   X·Dᵀ − (tf − t0)·V·diag(φ/2) = 0                     (n_x × n_points)
-    dynamics      V − f(X, U, T, p) = 0   or   r(X, V, U, T, p) = 0     (n_x × n_points)
+    dynamics      r(X, V, U, T, p) = 0                                  (n_x × n_points)
+
+and for both
+
     path          g_lo ≤ g(X, U, T, p) ≤ g_hi                           (n_g × n_points)
     boundary      b_lo ≤ b(x0, xf, t0, tf, p) ≤ b_hi
     objective     Φ(x0, xf, t0, tf, p) + (tf − t0)·Σ_i ω_i·L(x_i, u_i, t_i, p)
 
-with ω the mesh quadrature weights on [0, 1]. Eliminating V gives the usual Radau defects
-D·X − (h/2)·F (Garg et al., Automatica 46, 2010; Patterson & Rao, ACM TOMS 41, 2014, §3);
-keeping V makes every nonlinear term depend on the variables of one point only (plus t0, tf,
-p), so the implicit form needs no ∂r/∂ẋ chained through D. Sharing the interval end node
-makes the state continuous without extra constraints.
+with ω the mesh quadrature weights on [0, 1]. Either way every nonlinear term depends on the
+variables of one point only (plus t0, tf, p): f is evaluated per point, and X·Dᵀ is linear.
+V is needed only for the implicit form, which would otherwise chain ∂r/∂ẋ through D (coupling
+all points of an interval in the Hessian); for explicit dynamics it would only double the
+variables and the KKT system. Sharing the interval end node makes the state continuous
+without extra constraints.
 
 All nonlinear terms come from one per-point SX Function mapped over the collocation points
 with ``Function.map``. With ``derivatives="structured"`` (default) its Jacobian and the
@@ -64,7 +74,9 @@ class Layout:
     """Where each quantity sits in the decision vector w (length ``size``).
 
     w = [t0, tf, p (n_p), vec(X) (n_x·n_nodes), vec(V) (n_x·n_points), vec(U) (n_u·n_points)],
-    column-major, so each node's values are contiguous.
+    column-major, so each node's values are contiguous. V is present only when ``lifted``
+    (implicit dynamics); otherwise it has no entries, :meth:`pack` ignores the ``v`` it is
+    given and :meth:`unpack` returns V with 0 columns.
     """
 
     n_x: int
@@ -72,6 +84,12 @@ class Layout:
     n_p: int
     n_nodes: int
     n_points: int
+    lifted: bool = True
+
+    @property
+    def n_v_points(self) -> int:
+        """Columns of V in w: n_points when lifted, else 0."""
+        return self.n_points if self.lifted else 0
 
     @property
     def p(self) -> slice:
@@ -85,7 +103,7 @@ class Layout:
     @property
     def v(self) -> slice:
         start = self.x.stop
-        return slice(start, start + self.n_x * self.n_points)
+        return slice(start, start + self.n_x * self.n_v_points)
 
     @property
     def u(self) -> slice:
@@ -104,18 +122,20 @@ class Layout:
             "tf": float(w[1]),
             "p": w[self.p].copy(),
             "x": w[self.x].reshape(self.n_nodes, self.n_x).T.copy(),
-            "v": w[self.v].reshape(self.n_points, self.n_x).T.copy(),
+            "v": w[self.v].reshape(self.n_v_points, self.n_x).T.copy(),
             "u": w[self.u].reshape(self.n_points, self.n_u).T.copy(),
         }
 
     def pack(self, t0, tf, p, x, v, u) -> np.ndarray:
-        """Inverse of :meth:`unpack`; returns w, shape (size,)."""
+        """Inverse of :meth:`unpack`; returns w, shape (size,). ``v`` is ignored unless lifted."""
+        v = np.asarray(v, dtype=float)
+        v = v.reshape(self.n_x, self.n_points) if self.lifted else np.zeros((self.n_x, 0))
         return np.concatenate(
             [
                 [float(t0), float(tf)],
                 np.asarray(p, dtype=float).ravel(),
                 np.asarray(x, dtype=float).reshape(self.n_x, self.n_nodes).T.ravel(),
-                np.asarray(v, dtype=float).reshape(self.n_x, self.n_points).T.ravel(),
+                v.T.ravel(),
                 np.asarray(u, dtype=float).reshape(self.n_u, self.n_points).T.ravel(),
             ]
         )
@@ -124,7 +144,7 @@ class Layout:
         """Positions in w of X (n_x, n_nodes), V or U (·, n_points) as an index array."""
         sl, rows, cols = {
             "x": (self.x, self.n_x, self.n_nodes),
-            "v": (self.v, self.n_x, self.n_points),
+            "v": (self.v, self.n_x, self.n_v_points),
             "u": (self.u, self.n_u, self.n_points),
         }[name]
         return np.arange(sl.start, sl.stop).reshape(cols, rows).T
@@ -136,10 +156,10 @@ class Scales:
 
     time: float
     x: np.ndarray  # (n_x,)
-    v: np.ndarray  # (n_x,) state derivatives
+    v: np.ndarray  # (n_x,) state derivatives (used only when V is lifted)
     u: np.ndarray  # (n_u,)
     p: np.ndarray  # (n_p,)
-    dynamics: np.ndarray  # (n_x,) rows of v − f or r
+    dynamics: np.ndarray  # (n_x,) rows of r (used only when V is lifted)
     path: np.ndarray  # (n_g,) over all path constraints stacked
     boundary: np.ndarray  # (n_b,)
     objective: float
@@ -196,6 +216,7 @@ def _rows(value, rows: int) -> np.ndarray:
 @dataclass(frozen=True)
 class _UserFunctions:
     point: ca.Function  # (x, v, u, t, p) -> (dyn, path, lag), unscaled
+    rhs: ca.Function | None  # (x, u, t, p) -> f for explicit dynamics, else None
     dyn_jacobian: ca.Function  # (x, v, u, t, p) -> ∂dyn/∂v
     boundary: ca.Function  # (x0, xf, t0, tf, p) -> (b, mayer)
     path_rows: list
@@ -207,11 +228,13 @@ def _user_functions(problem: Problem) -> _UserFunctions:
     nx = problem.n_x
     x, v = ca.SX.sym("x", nx), ca.SX.sym("v", nx)
     u, t, p = ca.SX.sym("u", problem.n_u), ca.SX.sym("t"), ca.SX.sym("p", problem.n_p)
+    rhs = None
     if isinstance(problem.dynamics, Explicit):
         f = _column(problem.dynamics.function(x, u, t, p), "dynamics")
         if f.numel() != nx:
             raise ConfigError(f"`dynamics` must return {nx} rows (one per state), got {f.shape}")
         dyn = v - f
+        rhs = ca.Function("rhs", [x, u, t, p], [f])
     else:
         dyn = _column(problem.dynamics.residual(x, v, u, t, p), "dynamics (implicit residual)")
         if dyn.numel() != nx:
@@ -244,6 +267,7 @@ def _user_functions(problem: Problem) -> _UserFunctions:
     args = [x, v, u, t, p]
     return _UserFunctions(
         point=ca.Function("point", args, [dyn, ca.vertcat(*path) if path else ca.SX(0, 1), lag]),
+        rhs=rhs,
         dyn_jacobian=ca.Function("dyn_v", args, [ca.jacobian(dyn, v)]),
         boundary=ca.Function(
             "boundary",
@@ -298,7 +322,8 @@ class Transcription:
     ----------
     nlp : dict
         ``{"x": w, "f": J/s_J, "g": g}`` in MX; g = [vec(Φ) (n_phi·n_points), b (n_b)] with
-        Φ's rows per point = (collocation n_x, dynamics n_x, path n_g), all scaled.
+        Φ's rows per point = (collocation n_x, dynamics n_x when V is lifted, path n_g), all
+        scaled.
     options : dict
         nlpsol options that go with it (custom ``jac_g``/``hess_lag``/``grad_f``, ``expand``).
     layout : Layout
@@ -318,9 +343,14 @@ class Transcription:
     boundary_rows: list
 
     @property
+    def n_dynamics_rows(self) -> int:
+        """Dynamics rows per point: n_x for implicit dynamics (V lifted), else 0."""
+        return self.layout.n_x if self.layout.lifted else 0
+
+    @property
     def n_phi(self) -> int:
         """Constraint rows per collocation point."""
-        return 2 * self.layout.n_x + sum(self.path_rows)
+        return self.layout.n_x + self.n_dynamics_rows + sum(self.path_rows)
 
     def point_rows(self, lam_g) -> np.ndarray:
         """The per-point block of a g-sized vector as (n_phi, n_points)."""
@@ -347,11 +377,12 @@ class Transcription:
         wscale = sc.variables(lay)
         lbx = lay.pack(t0.lower, tf.lower, plo, xlo, -vinf, ulo) / wscale
         ubx = lay.pack(t0.upper, tf.upper, phi, xhi, vinf, uhi) / wscale
-        lo_pt, hi_pt = [np.zeros(2 * lay.n_x)], [np.zeros(2 * lay.n_x)]
+        n_eq = lay.n_x + self.n_dynamics_rows
+        lo_pt, hi_pt = [np.zeros(n_eq)], [np.zeros(n_eq)]
         for c, r in zip(problem.path_constraints, self.path_rows, strict=True):
             lo_pt.append(_rows(c.lower, r))
             hi_pt.append(_rows(c.upper, r))
-        spt = np.concatenate([np.ones(2 * lay.n_x), sc.path])
+        spt = np.concatenate([np.ones(n_eq), sc.path])
         glo = [np.tile(np.concatenate(lo_pt) / spt, n_pts)]
         ghi = [np.tile(np.concatenate(hi_pt) / spt, n_pts)]
         for c, r in zip(problem.boundary_constraints, self.boundary_rows, strict=True):
@@ -408,7 +439,8 @@ def transcribe(
         raise ConfigError(f"`derivatives` must be one of {DERIVATIVES}, got {derivatives!r}")
     user = _user_functions(problem)
     n_pts, nx, nu, npar = mesh.n_points, problem.n_x, problem.n_u, problem.n_p
-    layout = Layout(nx, nu, npar, mesh.n_nodes, n_pts)
+    lifted = user.rhs is None  # V only for implicit dynamics
+    layout = Layout(nx, nu, npar, mesh.n_nodes, n_pts, lifted)
     s_pts = mesh.nodes[:-1]
     frac = np.asarray(mesh.fractions)[mesh.point_interval]
     omega = mesh.quadrature_weights
@@ -453,16 +485,17 @@ def transcribe(
     zx, zv, zu = ca.SX.sym("xs", nx), ca.SX.sym("vs", nx), ca.SX.sym("us", nu)
     zt0, ztf, zp = ca.SX.sym("t0s"), ca.SX.sym("tfs"), ca.SX.sym("ps", npar)
     kst = ca.SX.sym("k", 3)  # per-point constants: s, ω, φ/2
-    z = ca.vertcat(zx, zv, zu, zt0, ztf, zp)
     x, v, u, p = _scaled(sx, zx), _scaled(sv, zv), _scaled(su, zu), _scaled(sp, zp)
     t0, tf = ts * zt0, ts * ztf
     t = t0 + (tf - t0) * kst[0]
     dyn, path, lag = user.point(x, v, u, t, p)
-    phi = ca.vertcat(
-        -(tf - t0) * kst[2] * _scaled(1.0 / sx, v),
-        _scaled(1.0 / sdyn, dyn),
-        _scaled(1.0 / spath, path),
-    )
+    if lifted:
+        z = ca.vertcat(zx, zv, zu, zt0, ztf, zp)
+        rows = [-(tf - t0) * kst[2] * _scaled(1.0 / sx, v), _scaled(1.0 / sdyn, dyn)]
+    else:  # the Radau defect with f at the point (dyn, path and lag do not depend on v)
+        z = ca.vertcat(zx, zu, zt0, ztf, zp)
+        rows = [-(tf - t0) * kst[2] * _scaled(1.0 / sx, user.rhs(x, u, t, p))]
+    phi = ca.vertcat(*rows, _scaled(1.0 / spath, path))
     obj = (tf - t0) * kst[1] * lag / sj
     phi_fun = ca.Function("phi", [z, kst], [phi, obj])
     n_phi = phi.numel()
@@ -477,7 +510,7 @@ def transcribe(
     zidx = np.vstack(
         [
             xi[:, :n_pts],
-            vi,
+            *([vi] if lifted else []),
             ui,
             np.zeros((1, n_pts), int),
             np.ones((1, n_pts), int),
