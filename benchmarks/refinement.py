@@ -1,24 +1,39 @@
 """Points and time to reach the paper's mesh accuracy (1e-6): hp refinement against uniform meshes.
 
-Run with ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/refinement.py [--quick]``.
+Run with ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/refinement.py [--quick]``;
+``--bang-bang`` runs only the switch study below.
 
 For each problem the adaptive row is ``solve_adaptive`` from a coarse start mesh; the uniform
 rows double the number of intervals of a uniform mesh (for a few degrees) until the same
 error estimate meets the tolerance or the point cap is passed. Time is the wall time of all
 NLP builds and solves (the adaptive loop's total; the uniform mesh's single solve).
+
+The bang-bang study prints every refinement iteration of the double integrator (v0 = 0.5, so
+the switch falls at an irrational fraction of the horizon) and the two-mass-spring from the
+peer table's 10 x 6 mesh and the paper's 6 x 10, with switch location on and off: points,
+IPOPT iterations, time, |t_f - t_f*| and the largest switch-time error against references
+computed without collocation (closed form; matrix-exponential shooting, tests/ocp/references).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from flexmotion import ocp
 from flexmotion.ocp.refine import Refinement, estimate_solution_errors, solve_adaptive
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "ocp"))
+from references import spring_mass_reference  # noqa: E402  (shooting, no collocation)
+
 TOLERANCE = 1e-6  # the paper's mesh accuracy
+BANG_BANG_TOLERANCE = 1e-7  # the mesh tolerance of the peer table's refined rows
+DI_INITIAL_SPEED = 0.5  # m/s, as in benchmarks/problems.py
 POINT_CAP = 20000  # stop the uniform search past this many collocation points
 
 
@@ -35,16 +50,27 @@ def hypersensitive() -> ocp.Problem:
     )
 
 
-def double_integrator() -> ocp.Problem:
-    """Minimum-time rest-to-rest double integrator, |u| <= 1, d = 1 (t_f = 2)."""
+def double_integrator(v0: float = 0.0) -> ocp.Problem:
+    """Minimum-time double integrator, |u| <= 1, from (0, v0) to rest at x = 1."""
     return ocp.Problem(
         states=[ocp.Variable("x"), ocp.Variable("v")],
         controls=[ocp.Variable("u", lower=-1, upper=1)],
         dynamics=ocp.Explicit(lambda x, u, t, p: [x[1], u[0]]),
         final_time=ocp.FreeTime(lower=0.5, upper=10, guess=3),
-        initial_state={"x": 0, "v": 0},
+        initial_state={"x": 0, "v": v0},
         final_state={"x": 1, "v": 0},
     )
+
+
+def double_integrator_reference(v0: float) -> tuple[float, tuple[float, ...]]:
+    """Closed form: peak speed v_p = sqrt(1 + v0**2 / 2), t_f = 2 v_p - v0, switch v_p - v0."""
+    peak = math.sqrt(1.0 + v0**2 / 2)
+    return 2 * peak - v0, (peak - v0,)
+
+
+def spring_mass_switches() -> tuple[float, tuple[float, ...]]:
+    reference = spring_mass_reference(1.0)
+    return reference.final_time, tuple(reference.switching_times)
 
 
 def spring_mass() -> ocp.Problem:
@@ -132,12 +158,60 @@ def print_table(rows: list[dict]) -> None:
         )
 
 
+def bang_bang_study(starts=((10, 6), (6, 10))) -> None:
+    """Every refinement iteration of both bang-bang problems, switch location on and off."""
+    cases = [
+        (
+            f"double integrator v0={DI_INITIAL_SPEED}",
+            lambda: double_integrator(DI_INITIAL_SPEED),
+            double_integrator_reference(DI_INITIAL_SPEED),
+        ),
+        ("two-mass-spring", spring_mass, spring_mass_switches()),
+    ]
+    header = (
+        f"{'iter':>4} {'intervals':>9} {'points':>6} {'IPOPT it':>8} {'time/s':>7} "
+        f"{'max error':>10} {'|tf - tf*|':>10} {'switch err':>10} {'offset':>9}"
+    )
+    for name, make, (final_time, switching) in cases:
+        for start in starts:
+            for switches in (True, False):
+                options = Refinement(
+                    tolerance=BANG_BANG_TOLERANCE, max_iterations=25, switches=switches
+                )
+                started = time.perf_counter()
+                solution = solve_adaptive(make(), ocp.Mesh.uniform(*start), refinement=options)
+                elapsed = time.perf_counter() - started
+                history = solution.refinement
+                print(
+                    f"\n{name}, start {start[0]}x{start[1]}, tolerance {BANG_BANG_TOLERANCE:g}, "
+                    f"switch location {'on' if switches else 'off'}: {history.reason}, "
+                    f"{elapsed:.2f} s in all, {sum(r.nlp_iterations for r in history.iterations)}"
+                    " IPOPT iterations"
+                )
+                print(header)
+                for row in history.iterations:
+                    located = np.array(row.switches)
+                    error = math.nan
+                    if located.size == len(switching):
+                        error = float(np.max(np.abs(located - switching)))
+                    print(
+                        f"{row.iteration:>4} {row.intervals:>9} {row.points:>6} "
+                        f"{row.nlp_iterations:>8} {row.solve_time:>7.3f} {row.max_error:>10.2e} "
+                        f"{abs(row.final_time - final_time):>10.2e} {error:>10.2e} "
+                        f"{row.switch_offset:>9.2e}"
+                    )
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="cap uniform meshes at 2000 points")
     parser.add_argument("--cap", type=int, default=None, help="cap on uniform mesh points")
     parser.add_argument("--only", default=None, help="run only the problem with this name")
+    parser.add_argument("--bang-bang", action="store_true", help="only the switch study")
     args = parser.parse_args(argv)
+    if args.bang_bang:
+        bang_bang_study()
+        return 0
     cap = args.cap or (2000 if args.quick else POINT_CAP)
     rows = []
     for name, make, start, searches in CASES:
@@ -147,6 +221,8 @@ def main(argv=None) -> int:
         for degree, intervals, growth in searches:
             rows.extend(uniform_rows(name, make, degree, intervals, growth, cap=cap))
     print_table(rows)
+    if args.only is None:
+        bang_bang_study()
     return 0
 
 

@@ -234,3 +234,22 @@ def test_switch_options_are_validated():
         Refinement(switches="yes")
     assert Refinement(tolerance=1e-6).switch_settle == pytest.approx(1e-7)
     assert Refinement(switch_tolerance=1e-9).switch_settle == 1e-9
+
+
+def test_refinement_does_not_stop_for_the_tolerance_before_the_switches_settle():
+    # A loose tolerance is met on the start mesh, a tight switch tolerance is not.
+    options = Refinement(tolerance=1e-3, switch_tolerance=1e-12, max_iterations=1)
+    solution = solve_adaptive(spring_mass(), ocp.Mesh.uniform(6, 10), refinement=options)
+    history = solution.refinement
+    assert history.reason == "iteration_limit"
+    assert all(row.max_error <= 1e-3 for row in history.iterations)
+    assert history.final.switch_offset > 1e-12
+    assert "switch_tolerance" in history.message
+    # Without switch location the same tolerance stops on the start mesh.
+    off = solve_adaptive(
+        spring_mass(),
+        ocp.Mesh.uniform(6, 10),
+        refinement=Refinement(tolerance=1e-3, switches=False),
+    )
+    assert off.refinement.reason == "tolerance" and len(off.refinement.iterations) == 1
+    assert len(off.refinement.final.switches) == 3  # located, but not acted on

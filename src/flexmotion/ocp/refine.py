@@ -204,8 +204,8 @@ class MeshIteration:
     final_time : float
         ``t_f`` of this solve.
     switches : tuple of float
-        Bang-bang switching times located in this solution (empty when none or switch
-        location is off).
+        Bang-bang switching times located in this solution (empty when none); recorded also
+        with ``Refinement(switches=False)``, which does not act on them.
     switch_offset : float
         Largest distance of a switch from its nearest breakpoint, as a fraction of the
         horizon (``nan`` without switches): how far the next mesh moves a breakpoint.
@@ -608,12 +608,11 @@ def solve_adaptive(
         )
         driving = errors.driving(options.estimate, costate=options.costate)
         sim = np.max(errors.simulation) if errors.simulation is not None else math.nan
-        switches = ()
-        if options.switches:
-            switches = locate_switches(problem, current, solution.t, solution.u)
+        # Located (cheaply) either way, so the history shows them; acted on only if asked.
+        switches = locate_switches(problem, current, solution.t, solution.u)
         offsets = switch_offsets(current, switches)
         offset = float(np.max(offsets)) if offsets.size else math.nan
-        settled = not offsets.size or offset <= options.switch_settle
+        settled = not options.switches or not offsets.size or offset <= options.switch_settle
         rows.append(
             MeshIteration(
                 iteration=iteration,
@@ -637,7 +636,7 @@ def solve_adaptive(
                 f"error {np.max(driving):.2e} <= tolerance {options.tolerance:.0e} on "
                 f"{current.n_intervals} intervals, {current.n_points} points"
             )
-            if switches:
+            if switches and options.switches:
                 message += (
                     f"; {len(switches)} switches on breakpoints (within {offset:.1e} "
                     f"<= {options.switch_settle:.0e} of the horizon)"
@@ -668,7 +667,7 @@ def solve_adaptive(
             jump=errors.jump,
             bracket=errors.bracket,
             previous=previous,
-            switches=switches,
+            switches=switches if options.switches else None,
         )
         previous = (current, driving)
         if refined.n_points > options.max_points:
