@@ -43,6 +43,9 @@ OBJECTIVES: tuple[str, ...] = get_args(ObjectiveKind)
 #: Objectives that need a fixed duration (they would otherwise stretch the move forever).
 FIXED_TIME_OBJECTIVES = ("energy", "torque_rate", "vibration")
 WEIGHT_KEYS = ("time", "energy", "torque_rate", "vibration")
+#: Default torque-rate regularisation of minimum-time plans (ObjectiveOptions.smoothing): on
+#: the paper's case it costs +0.35 % of t_f and makes refinement to 1e-6 converge.
+DEFAULT_SMOOTHING = 0.01
 
 LENGTH_UNITS = {"mm": 1e-3, "m": 1.0}
 ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
@@ -123,11 +126,19 @@ class ObjectiveOptions:
     weights : tuple of (str, float)
         Weights of ``time`` (1/s), ``energy``, ``torque_rate``, ``vibration`` (1/s) for
         ``weighted``.
+    smoothing : float or None
+        ``minimum_time`` only: weight ε of the torque-rate regularisation,
+        J = t_f + ε ∫ Σ (u_i/ū_ref)² dt with ū_ref = 2·10⁴ N·m/s (a fixed reference, so a
+        ū sweep keeps one NLP). The pure minimum-time torque rate chatters between ±ū (the
+        third-order Δη constraints); ε > 0 makes it continuous so that mesh refinement
+        converges (docs/planning.md, "Refinement"). None: ``DEFAULT_SMOOTHING`` for
+        ``minimum_time``; 0 gives the pure minimum-time problem of paper eq. (26).
     """
 
     kind: ObjectiveKind = "minimum_time"
     duration: float | None = None
     weights: tuple[tuple[str, float], ...] = ()
+    smoothing: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in OBJECTIVES:
@@ -139,6 +150,16 @@ class ObjectiveOptions:
                 raise ConfigError(f"objective weight {key!r} unknown; valid: {WEIGHT_KEYS}")
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigError(f"objective weight {key!r} must be finite ≥ 0, got {value!r}")
+        if self.smoothing is not None:
+            if (isinstance(self.smoothing, bool) or not isinstance(self.smoothing, Real)
+                    or not (math.isfinite(self.smoothing) and 0 <= self.smoothing <= 1)):
+                raise ConfigError(f"objective `smoothing` must be a number in [0, 1], got "
+                                  f"{self.smoothing!r}")
+            if self.kind != "minimum_time" and self.smoothing > 0:
+                raise ConfigError(
+                    f"objective `smoothing` regularises kind = 'minimum_time' only, got kind = "
+                    f"{self.kind!r} (use the 'torque_rate' weight of 'weighted' instead)"
+                )
         if self.kind == "weighted" and not any(v > 0 for _, v in self.weights):
             raise ConfigError("objective `weights` needs at least one weight > 0 for 'weighted'")
         if self.duration is not None and (isinstance(self.duration, bool)
@@ -158,6 +179,13 @@ class ObjectiveOptions:
         if self.kind in FIXED_TIME_OBJECTIVES:
             return True
         return self.kind == "weighted" and dict(self.weights).get("time", 0.0) <= 0.0
+
+    @property
+    def torque_rate_smoothing(self) -> float:
+        """The regularisation weight ε in effect (0 for other kinds than minimum_time)."""
+        if self.kind != "minimum_time":
+            return 0.0
+        return DEFAULT_SMOOTHING if self.smoothing is None else float(self.smoothing)
 
     def weight(self, key: str) -> float:
         """The weight of cost ``key`` (the kind itself has weight 1 unless weighted)."""
@@ -462,7 +490,7 @@ def _parse_limits(table: Mapping[str, Any]) -> tuple[tuple[str, float], ...]:
 
 
 def _parse_objective(table: Mapping[str, Any]) -> ObjectiveOptions:
-    checks.check_keys(table, ("kind", "duration", "weights"), "objective")
+    checks.check_keys(table, ("kind", "duration", "weights", "smoothing"), "objective")
     kind = checks.choice(table.get("kind", "minimum_time"), "objective.kind", OBJECTIVES)
     duration = table.get("duration")
     if duration is not None:
@@ -476,7 +504,10 @@ def _parse_objective(table: Mapping[str, Any]) -> ObjectiveOptions:
         raise ConfigError(
             f"`objective.weights` is only used with kind = 'weighted', got kind = {kind!r}"
         )
-    return ObjectiveOptions(kind=kind, duration=duration, weights=pairs)
+    smoothing = table.get("smoothing")
+    if smoothing is not None:
+        smoothing = checks.in_range(smoothing, "objective.smoothing", 0.0, 1.0, "")
+    return ObjectiveOptions(kind=kind, duration=duration, weights=pairs, smoothing=smoothing)
 
 
 def _parse_mesh(table: Mapping[str, Any]) -> MeshOptions:
