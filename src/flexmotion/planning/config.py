@@ -205,9 +205,14 @@ class MeshOptions:
         Initial mesh: ``intervals`` equal intervals of ``degree`` LGR points (the paper's
         6 × 10).
     tolerance : float
-        Mesh accuracy target (relative) for refinement, the paper's 1e-6.
+        Mesh accuracy target for refinement, the paper's 1e-6: the relative error of the
+        robot's equations of motion between the nodes (GPOPS-II scaling, 1 + max |x| per
+        state and interval; :mod:`flexmotion.planning.accuracy`).
+    path_tolerance : float
+        Refinement also stops a limit from bulging past its bound between nodes by more than
+        this fraction of it (the verification allows 1 %; back-off handles the rest).
     refine : bool
-        Refine the mesh until ``tolerance`` (needs :mod:`flexmotion.ocp.refine`).
+        Refine the mesh until both tolerances hold (:mod:`flexmotion.ocp.refine`).
     max_iterations : int
         Cap on mesh-refinement iterations.
     """
@@ -215,14 +220,16 @@ class MeshOptions:
     intervals: int = 6
     degree: int = 10
     tolerance: float = 1e-6
+    path_tolerance: float = 1e-4
     refine: bool = True
-    max_iterations: int = 3
+    max_iterations: int = 10
 
     def __post_init__(self) -> None:
         checks.integer(self.intervals, "mesh.intervals", 1, 200)
         checks.integer(self.degree, "mesh.degree", 2, 40)
         checks.integer(self.max_iterations, "mesh.max_iterations", 0, 50)
         checks.in_range(self.tolerance, "mesh.tolerance", 1e-12, 1e-1, "")
+        checks.in_range(self.path_tolerance, "mesh.path_tolerance", 1e-12, 1e-1, "")
 
 
 @dataclass(frozen=True)
@@ -511,13 +518,14 @@ def _parse_objective(table: Mapping[str, Any]) -> ObjectiveOptions:
 
 
 def _parse_mesh(table: Mapping[str, Any]) -> MeshOptions:
-    checks.check_keys(table, ("intervals", "degree", "tolerance", "refine", "max_iterations"),
-                      "mesh")
+    checks.check_keys(table, ("intervals", "degree", "tolerance", "path_tolerance", "refine",
+                              "max_iterations"), "mesh")
     options = dict(table)
     if "refine" in options:
         options["refine"] = checks.boolean(options["refine"], "mesh.refine")
-    if "tolerance" in options:
-        options["tolerance"] = checks.number(options["tolerance"], "mesh.tolerance")
+    for key in ("tolerance", "path_tolerance"):
+        if key in options:
+            options[key] = checks.number(options[key], f"mesh.{key}")
     return MeshOptions(**options)
 
 
