@@ -10,10 +10,13 @@ from the same cold guess and prints, per variant, the median of
   Hessian: CasADi's ``t_proc_nlp_*`` statistics) and in IPOPT's own work (the rest: MUMPS
   analysis/factorisation/solves and the interior-point bookkeeping),
 
-with the fitted log-log slope of ms per iteration against points. Variants are IPOPT/MUMPS
-options (``--variants``; ``--list`` shows them) and, for the floor, the order of the variables
-(per-variable blocks vs interleaved per point, free time first or last), which flexmotion's
-layout cannot change without a rebuild of its index maps.
+with the fitted log-log slope of ms per iteration against points. A variant is
+``tool/options[/ordering]``: the tool ``flex`` (flexmotion), ``flex-lifted`` (the same problem
+written as r = ẋ − f = 0, i.e. the NLP with the state derivatives V lifted, which flexmotion
+built for explicit dynamics before) or ``floor``; an IPOPT/MUMPS option set (``--list``); for
+the floor, the order of the variables (per-variable blocks or interleaved per point, the free
+time first or last, or a fixed time). ``--profile`` and ``--kkt`` say where IPOPT's own time
+goes (see ``--help``).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import os
 os.environ["OPENBLAS_NUM_THREADS"] = "1"  # before NumPy loads
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import re  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
@@ -121,8 +125,8 @@ def profile(variant: str, intervals_list, log=print) -> None:
     options = {**options, "print_level": 7, "print_timing_statistics": "yes"}
     rows = []
     for intervals in intervals_list:
-        if tool == "flex":
-            _, size, run = _flexmotion(intervals, options)
+        if tool in ("flex", "flex-lifted"):
+            _, size, run = _flexmotion(intervals, options, lifted=tool == "flex-lifted")
         else:
             _, size, run = _floor(intervals, options, ordering)
         with CapturedStdout() as captured:
@@ -210,8 +214,20 @@ def slope_of(rows, value) -> float:
     return float(np.polyfit(np.log(points), np.log(values), 1)[0])
 
 
-def _flexmotion(intervals: int, options: dict):
+def _lifted(problem: ocp.Problem) -> ocp.Problem:
+    """The same problem written as r = ẋ − f(x, u, t, p) = 0: the NLP with V lifted, which
+    was flexmotion's transcription of explicit dynamics before the Radau defects."""
+    f = problem.dynamics.function
+
+    def residual(x, xdot, u, t, p):
+        return xdot - f(x, u, t, p)
+
+    return dataclasses.replace(problem, dynamics=ocp.Implicit(residual))
+
+
+def _flexmotion(intervals: int, options: dict, *, lifted: bool = False):
     problem, guess = to_ocp(PROBLEMS["two_mass_spring"]())
+    problem = _lifted(problem) if lifted else problem
     mesh = ocp.Mesh.uniform(intervals=intervals, degree=DEGREE)
     start = time.perf_counter()
     solver = ocp.Solver(problem, mesh, guess=guess, tolerance=TOLERANCE,
@@ -294,17 +310,17 @@ def parse_variant(variant: str) -> tuple[str, dict, str]:
     """"tool/options[/ordering]" -> (tool, IPOPT options, floor ordering); raises ValueError."""
     parts = variant.split("/")
     tool, options, ordering = (parts + ["default", "blocked-last"][len(parts) - 1 :])[:3]
-    if tool not in ("flex", "floor") or options not in OPTION_SETS or \
+    if tool not in ("flex", "flex-lifted", "floor") or options not in OPTION_SETS or \
             ordering not in ORDERINGS or len(parts) > 3:
-        raise ValueError(f"bad variant {variant!r}: tool flex|floor, options "
+        raise ValueError(f"bad variant {variant!r}: tool flex|flex-lifted|floor, options "
                          f"{sorted(OPTION_SETS)}, ordering {ORDERINGS} (floor only)")
     return tool, OPTION_SETS[options], ordering
 
 
 def measure(variant: str, intervals: int, repeats: int) -> dict:
     tool, options, ordering = parse_variant(variant)
-    if tool == "flex":
-        build, size, run = _flexmotion(intervals, options)
+    if tool in ("flex", "flex-lifted"):
+        build, size, run = _flexmotion(intervals, options, lifted=tool == "flex-lifted")
     else:
         build, size, run = _floor(intervals, options, ordering)
     walls, cpus, callbacks, iters, objective = [], [], [], [], np.nan

@@ -147,8 +147,11 @@ def _ipopt_reason(text: str) -> str:
     for marker in ("No such IPOPT option", "is not a valid setting", "type mismatch"):
         for line in text.splitlines():
             if marker in line:
-                return line.split(": ", 1)[-1].strip() if marker != "No such IPOPT option" \
-                    else line[line.index(marker):].strip()
+                return (
+                    line.split(": ", 1)[-1].strip()
+                    if marker != "No such IPOPT option"
+                    else line[line.index(marker) :].strip()
+                )
     if "Invalid options were detected" in text:
         return "an option value is out of range or not a valid choice; IPOPT printed which"
     return " ".join(text.split())[-200:]
@@ -378,6 +381,12 @@ class Solver:
             # Adaptive barrier updates: 33 instead of 45 iterations on the 15-state mechanism of
             # benchmarks/ocp_core.py, same optima on the test problems.
             "mu_strategy": "adaptive",
+            # MUMPS's AMF ordering, which its automatic choice uses below ~10⁴ KKT rows and
+            # leaves for METIS above: on the two-mass-spring at 2000 points METIS makes the
+            # factor 13 % larger (410 vs 363 doubles per point; AMF stays linear in the
+            # points) and needs 5.5 instead of 4.5 back-solves per iteration
+            # (benchmarks/ocp_scaling.py --profile).
+            "mumps_pivot_order": 2,
         }
         if max_wall_time is not None:
             ipopt["max_wall_time"] = float(max_wall_time)
