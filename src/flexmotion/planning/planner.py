@@ -427,7 +427,8 @@ class Planner:
         """Tighten the bounds the NLP sees where the plan exceeds a limit between nodes.
 
         Collocation enforces limits at the nodes only; a bound that rides its limit along an
-        arc (Δy here) bulges past it between nodes. Each round divides the NLP's bound by
+        arc (Δy here) bulges past it between nodes, and the re-simulated motion can exceed it
+        where the plan does not (the larger excess counts). Each round divides the NLP's bound by
         (1 + measured excess) and re-solves, warm-started, with the same built NLP (only
         bounds change) — constraint back-off, as used for path constraints in direct methods
         (Betts 2010, §4.7). The verification always judges against the true ``limits``.
@@ -438,7 +439,7 @@ class Planner:
         best = (solution, verification, {}) if verification.passed else None
         for _ in range(BACKOFF_ROUNDS):
             # Tighten where a limit is exceeded; relax a backed-off bound that is now slack.
-            over = {name: excess for name, excess in verification.max_violation.items()
+            over = {name: excess for name, excess in _worst_excess(verification).items()
                     if name in BACKOFF_FIELDS and (excess > BACKOFF_TRIGGER or (
                         name in factors and factors[name] < 1.0
                         and excess < -BACKOFF_TRIGGER))}
@@ -529,6 +530,13 @@ class Planner:
                 return solution, "nlp_failure"
             solution = new
         return solution, "iteration_limit"
+
+
+def _worst_excess(verification) -> dict:
+    """Per limit, the larger excess of the plan and of its re-simulation (both are judged)."""
+    simulated = verification.max_violation_simulated
+    return {name: max(excess, simulated.get(name, excess))
+            for name, excess in verification.max_violation.items()}
 
 
 def _box_duration(problem, default: float) -> float:
