@@ -174,7 +174,9 @@ def test_elastic_mode_reports_the_relaxation_that_makes_the_move_feasible(refere
     assert "dx_max: ×" in elastic.summary()
     # Second method: the elastic solution is a 40 ms move within the relaxed limits, so the
     # minimum time at those limits cannot exceed 40 ms (measured 39.86 ms with the 1 % margin).
-    fastest = planner_for(params, limits, mesh=MESH, solver=SOLVER).plan(
+    # The pure minimum time: the default torque-rate smoothing trades a little t_f away.
+    pure = ObjectiveOptions(smoothing=0.0)
+    fastest = planner_for(params, limits, objective=pure, mesh=MESH, solver=SOLVER).plan(
         PAPER_MOVE, limits=relaxed, verify=False)
     assert fastest.nlp_success and fastest.t_f <= TOO_SHORT * (1 + 1e-6)
     assert fastest.t_f > 0.9 * TOO_SHORT

@@ -26,6 +26,7 @@ import numpy as np
 
 from flexmotion import ocp
 from flexmotion.errors import ModelError
+from flexmotion.planning.accuracy import DynamicsError, driving_errors
 from flexmotion.planning.config import (
     MeshOptions,
     Move,
@@ -52,6 +53,10 @@ BACKOFF_MARGIN = 0.001
 BACKOFF_ROUNDS = 4
 #: IPOPT iteration cap of the NLPs on refined meshes.
 REFINED_MAX_ITERATIONS = 300
+#: LGR points per interval on refined meshes (new intervals start at the first, grow to the
+#: second): low degrees keep the per-interval KKT blocks small (measured on the paper's case:
+#: (4, 8) converged in fewer points than (3, 14)).
+REFINED_DEGREES = (4, 8)
 #: Re-centrings of the free final-time box when t_f ends on its lower end (within RTOL).
 TIME_BOX_ROUNDS = 4
 TIME_BOX_RTOL = 1e-6
@@ -169,7 +174,8 @@ class PlanResult:
             "success": self.success,
             "objective": {"kind": self.objective.kind, "value": float(self.solution.objective),
                           "duration_s": self.objective.duration,
-                          "weights": dict(self.objective.weights)},
+                          "weights": dict(self.objective.weights),
+                          "smoothing": self.objective.torque_rate_smoothing},
             "move": {"start_m_rad": list(self.move.start), "goal_m_rad": list(self.move.goal),
                      "distance_m": self.move.distance},
             "limits": {k: getattr(self.limits, k) for k in self.limits.__dataclass_fields__},
@@ -303,6 +309,7 @@ class Planner:
 
     _verbose = False
     _progress: Progress = staticmethod(_quiet)
+    _dynamics_error: DynamicsError | None = None
 
     def _on_iteration(self, status) -> None:
         """IPOPT iteration callback: every ``PROGRESS_EVERY``-th iteration to the sink."""
@@ -366,7 +373,8 @@ class Planner:
         solution = box if box is not None else solution
         reason = "not requested"
         if refine and solution.success:
-            solution, reason = self._refine(problem, solution, history, timings, progress)
+            solution, reason = self._refine(move, limits, problem, solution, history, timings,
+                                            progress)
         verification, active, backoff = None, [], {}
         t_f_limits = float(solution.final_time)
         verify_start = time.perf_counter()
@@ -471,12 +479,16 @@ class Planner:
         flexibility limits, on the starting mesh without refinement.
 
         Flexibility only adds constraints (and dynamics that must come to rest), so its t_f
-        is a lower bound of the flexible robot's.
+        is a lower bound of the flexible robot's (solved as the pure minimum-time problem,
+        without the torque-rate regularisation ``objective.smoothing``).
         """
         limits = self.limits if limits is None else limits
         mesh = MeshOptions(intervals=self.mesh_options.intervals,
                            degree=self.mesh_options.degree, refine=False)
-        planner = planner_for(self.params, limits, objective=self.objective, mesh=mesh,
+        objective = self.objective
+        if objective.kind == "minimum_time":  # the pure minimum time: no regularisation
+            objective = dataclasses.replace(objective, smoothing=0.0)
+        planner = planner_for(self.params, limits, objective=objective, mesh=mesh,
                               solver=self.solver_options, rigid=True)
         return planner.plan(move, limits=limits, verify=False)
 
@@ -499,24 +511,33 @@ class Planner:
                  f"t_f = {solution.final_time * 1e3:.4f} ms ({solution.status})")
         return solution
 
-    def _refine(self, problem, solution, history, timings, progress):
-        """hp-refine the mesh until the error estimate meets the tolerance.
+    def _refine(self, move, limits, problem, solution, history, timings, progress):
+        """hp-refine the mesh until the robot's dynamics and its limits hold between nodes.
 
-        The error estimate and the next mesh are those of :mod:`flexmotion.ocp.refine`
-        (GPOPS-II estimate, Patterson–Hager–Rao ph rule); the loop is here so that every mesh
-        keeps its built Solver for the next move. Each NLP is warm-started from the last.
+        The error is that of the equations of motion between the nodes
+        (:mod:`flexmotion.planning.accuracy`), against ``mesh.tolerance``, and the limits'
+        overshoot between nodes, against ``mesh.path_tolerance``; the next mesh is the
+        Patterson–Hager–Rao ph rule of :mod:`flexmotion.ocp.refine`. The loop is here so that
+        every mesh keeps its built Solver for the next move; each NLP is warm-started from
+        the last.
         """
         from flexmotion.ocp import refine as refinement
 
         options = self.mesh_options
         settings = refinement.Refinement(tolerance=options.tolerance,
-                                         max_iterations=options.max_iterations)
+                                         max_iterations=options.max_iterations,
+                                         min_degree=REFINED_DEGREES[0],
+                                         max_degree=REFINED_DEGREES[1])
+        if self._dynamics_error is None:
+            self._dynamics_error = DynamicsError(self.problem_builder)
         for iteration in range(options.max_iterations + 1):
-            errors = refinement.estimate_solution_errors(solution, tolerance=options.tolerance)
-            driving = errors.driving(settings.estimate)
-            history[-1]["max_error"] = float(np.max(driving))
-            progress(f"mesh {len(history) - 1}: max relative error {np.max(driving):.2e} "
-                     f"(tolerance {options.tolerance:g})")
+            errors = self._dynamics_error(move, limits, solution, tolerance=options.tolerance)
+            driving = driving_errors(errors, options.tolerance, options.path_tolerance)
+            history[-1]["max_error"] = float(np.max(errors.collocation))
+            history[-1]["max_path_excess"] = float(np.max(errors.path))
+            progress(f"mesh {len(history) - 1}: dynamics error {np.max(errors.collocation):.2e}"
+                     f" (tolerance {options.tolerance:g}), limit overshoot "
+                     f"{np.max(errors.path):.2e} (tolerance {options.path_tolerance:g})")
             if np.max(driving) <= options.tolerance:
                 return solution, "tolerance"
             if iteration == options.max_iterations:
