@@ -83,6 +83,13 @@ RETRY_STATUSES = ("Restoration_Failed", "Maximum_Iterations_Exceeded",
 #: Durations of the retry guesses, relative to the quintic estimate (longer first: a slower
 #: quintic is further inside the limits).
 RETRY_FACTORS = (1.4, 0.7, 2.0)
+#: Duration factor of the second guess that cross-checks a converged minimum-time plan
+#: (shorter: the quasi-static estimate is 1.3–2.3 × the optimum of every move longer than
+#: ~60 ms, and a long guess is what lands in a slower local minimum), and how much lower
+#: (relative) its t_f must be for the plan to be re-solved from it: the same minimum from two
+#: guesses agrees to ~1e-9, another local minimum differs by 0.1 % or more.
+CROSS_CHECK_FACTOR = 0.7
+CROSS_CHECK_RTOL = 1e-5
 
 _SYMBOL = {"dx": "Δx", "dy": "Δy"}
 #: Poses on the straight line of a move at which the sign of det ∂g/∂η is compared.
@@ -558,6 +565,7 @@ def _owner(piece: str, names: list[str]) -> str:
 
 
 def plan_with_retries(planner, move, *, factors: Sequence[float] = RETRY_FACTORS,
+                      cross_check: float | None = CROSS_CHECK_FACTOR,
                       progress=None, **plan_options):
     """:meth:`Planner.plan`, retried from other quintic guesses when IPOPT fails.
 
@@ -567,12 +575,23 @@ def plan_with_retries(planner, move, *, factors: Sequence[float] = RETRY_FACTORS
     minimum; every attempt is listed in ``result.guess["retries"]`` (and so in the summary).
     Fixed-time objectives are not retried (their guess does not depend on a duration).
 
+    A minimum-time plan that converged at the first attempt is cross-checked: the initial
+    mesh is solved again from the quintic of ``cross_check`` × the estimate (no
+    verification, no refinement), and if that finds a t_f lower by more than
+    ``CROSS_CHECK_RTOL`` the plan is redone warm-started from it
+    (``result.guess["cross_check"]`` says what was found). On the moves of
+    ``benchmarks/cold_start.py`` the default landed in a slower local minimum on one move of
+    23 (0.35 %) at one version of the core and on another (16 %) at the next, both found by
+    the shorter guess; it costs one cold solve of the initial mesh.
+
     Parameters
     ----------
     planner : Planner
     move : Move
     factors : sequence of float
         Guess durations relative to the quintic estimate, each > 0.
+    cross_check : float or None
+        Duration factor of the cross-check guess; None skips the cross-check.
     progress : callable, optional
     **plan_options
         Passed to :meth:`Planner.plan` (``limits``, ``refine``, ``verify``); not
@@ -587,6 +606,10 @@ def plan_with_retries(planner, move, *, factors: Sequence[float] = RETRY_FACTORS
         if isinstance(factor, bool) or not isinstance(factor, int | float) or not (
                 math.isfinite(factor) and factor > 0):
             raise ConfigError(f"`factors` must be finite numbers > 0, got {factor!r}")
+    if cross_check is not None and (isinstance(cross_check, bool) or not isinstance(
+            cross_check, int | float) or not (math.isfinite(cross_check) and cross_check > 0)):
+        raise ConfigError(f"`cross_check` must be a finite number > 0 or None, got "
+                          f"{cross_check!r}")
     for key in ("duration", "guess"):
         if key in plan_options:
             raise ConfigError(f"plan_with_retries sets `{key}` itself; got {key}=...")
@@ -606,5 +629,42 @@ def plan_with_retries(planner, move, *, factors: Sequence[float] = RETRY_FACTORS
         attempts.append({"factor": factor, "status": result.status,
                          "iterations": result.solution.iterations})
     if len(attempts) == 1:
+        if (cross_check is not None and result.nlp_success and estimate is not None
+                and not planner.objective.fixed_time):
+            result = _cross_check(planner, move, result, cross_check, report, progress,
+                                  plan_options)
         return result
     return dataclasses.replace(result, guess={**result.guess, "retries": attempts})
+
+
+def _initial_mesh_t_f(result) -> float:
+    """t_f of the last solve on the initial mesh before refinement and back-off (s)."""
+    history = result.mesh_history
+    rows = [h for h in history if h["kind"] in ("mesh", "time-box")
+            and h["points"] == history[0]["points"] and h["intervals"] == history[0]["intervals"]]
+    return float(rows[-1]["t_f_s"])
+
+
+def _cross_check(planner, move, result, factor, report, progress, plan_options):
+    """Solve the initial mesh from a second quintic; redo the plan from it if it is faster."""
+    estimate = result.guess["duration_s"]
+    limits = plan_options.get("limits")
+    other = planner.plan(move, limits=limits, duration=factor * estimate, refine=False,
+                         verify=False)
+    found = _initial_mesh_t_f(result)
+    check = {"factor": factor, "status": other.status,
+             "iterations": sum(h["iterations"] for h in other.mesh_history),
+             "t_f_s": float(other.t_f_at_limits), "default_t_f_s": found, "adopted": False}
+    if other.nlp_success and other.t_f_at_limits < found * (1.0 - CROSS_CHECK_RTOL):
+        report(f"cross-check: the quintic of {factor:g} × {estimate * 1e3:.2f} ms reaches "
+               f"t_f = {other.t_f_at_limits * 1e3:.4f} ms, below the default's "
+               f"{found * 1e3:.4f} ms (another local minimum): planning from it")
+        redone = planner.plan(move, guess=other.solution, progress=progress, **plan_options)
+        if redone.nlp_success:
+            check["adopted"] = True
+            result = redone
+    else:
+        report(f"cross-check: the quintic of {factor:g} × the estimate gives t_f = "
+               f"{other.t_f_at_limits * 1e3:.4f} ms ({other.status}); the default's "
+               f"{found * 1e3:.4f} ms stands")
+    return dataclasses.replace(result, guess={**result.guess, "cross_check": check})

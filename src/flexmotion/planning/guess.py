@@ -9,10 +9,21 @@ elastic displacement as 1/T², torque rate as 1/T³, so one evaluation at a refe
 gives the shortest quintic duration that meets each limit; the guess takes the largest
 (Biagiotti & Melchiorri, *Trajectory Planning for Automatic Machines and Robots*, 2008, §2.1
 for the scaling of polynomial laws).
+
+The quasi-static deflection holds only for moves slower than the links vibrate: a move
+shorter than the fundamental period of the elastic modes excites them dynamically, and its
+residual vibration is small only once it lasts about a period (the robust zero-vibration-
+derivative shaper of Singer & Seering, "Preshaping command inputs to reduce system
+vibration", 1990, lasts one period). So the duration is never taken below that period
+(``vibration`` in ``limiting``: the longest period of the elastic modes with the motors
+free, linearised at rest at the start and at the goal,
+:func:`flexmotion.robots.linear.natural_frequencies`): 27.2 ms on the reference robot, which
+decides for moves of a few mm or degrees.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -20,13 +31,17 @@ import numpy as np
 
 from flexmotion.planning.config import Move
 from flexmotion.planning.profiles import quintic
+from flexmotion.robots.linear import natural_frequencies
 
-__all__ = ["QuinticGuess", "evaluate", "quintic_guess", "quintic_duration"]
+__all__ = ["QuinticGuess", "evaluate", "fundamental_period", "quintic_duration",
+           "quintic_guess"]
 
 #: Duration at which the quintic is evaluated to scale it to the limits (s); any value works.
 REFERENCE_DURATION = 1.0
 #: Points at which the quintic is sampled to find its peaks.
 PEAK_SAMPLES = 201
+#: Zero-frequency (rigid-body) modes of the robot with free motors: the platform's 3 DOF.
+RIGID_BODY_MODES = 3
 
 
 def evaluate(fn: ca.Function, *columns: np.ndarray) -> np.ndarray:
@@ -125,7 +140,9 @@ def quintic_duration(robot, rigid, move: Move, limits) -> tuple[float, dict]:
     duration : float
         The largest of the per-limit durations (s).
     limiting : dict of str to float
-        Per-limit durations (s): ``speed``, ``torque``, ``torque_rate``, ``dx``, ``dy``.
+        Per-limit durations (s): ``speed``, ``torque``, ``torque_rate``, ``dx``, ``dy``, and
+        ``vibration``, the fundamental period below which the quasi-static ``dx``/``dy`` do
+        not hold (:func:`fundamental_period`).
     """
     t_ref = REFERENCE_DURATION
     t, tau, q, qd, _ = _quintic_samples(robot, rigid, move, t_ref, PEAK_SAMPLES)
@@ -139,8 +156,25 @@ def quintic_duration(robot, rigid, move: Move, limits) -> tuple[float, dict]:
         "dx": t_ref * np.sqrt(displacement[0].max() / limits.dx_max),
         "dy": t_ref * np.sqrt(displacement[1].max() / limits.dy_max),
     }
+    limiting["vibration"] = fundamental_period(robot, move)
     limiting = {k: float(v) for k, v in limiting.items()}
     return max(limiting.values()), limiting
+
+
+def fundamental_period(robot, move: Move) -> float:
+    """The longest period (s) of the elastic modes at rest at the start and the goal.
+
+    Motors free (the drives are torque-controlled, so the links swing with the rotors):
+    the three rigid-body modes at zero frequency are left out. 0 for a rigid robot.
+    """
+    if robot.rigid:
+        return 0.0
+    lowest = math.inf
+    for pose in (move.start, move.goal):
+        q0 = np.concatenate([np.asarray(pose, dtype=float), np.zeros(robot.nq - 3)])
+        frequencies = natural_frequencies(robot, q0, motors="free")
+        lowest = min(lowest, float(frequencies[RIGID_BODY_MODES]))
+    return 1.0 / lowest
 
 
 def quintic_guess(robot, rigid, move: Move, limits, *, duration: float | None = None,
