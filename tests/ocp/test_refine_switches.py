@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
+import scipy.integrate
+import scipy.optimize
 from references import BangBangReference, spring_mass_reference, spring_mass_state
 from test_refine import equivalent_switching_times, hypersensitive, spring_mass, unstable_lq
 
@@ -19,11 +22,13 @@ from flexmotion import ocp
 from flexmotion.errors import ConfigError
 from flexmotion.ocp.refine import Refinement, next_mesh, solve_adaptive
 from flexmotion.ocp.switches import (
+    GRADING_RATIO,
     Switch,
     affine_controls,
     locate_switches,
     place_switches,
     switch_offsets,
+    switch_resolution,
 )
 
 FINAL_TIME_TOL = 1e-6  # |t_f - t_f*| the issue asks for on the two-mass-spring (s)
@@ -107,12 +112,70 @@ def test_spring_mass_switch_times_steer_the_exact_system_to_rest(spring_mass_ref
     assert np.max(np.abs(final - [1.0, 0.0, 1.0, 0.0])) < 10 * SWITCH_TOL
 
 
-def test_switches_settle_as_a_fixed_point(spring_mass_refined):
-    rows = spring_mass_refined.refinement.iterations
-    offsets = [row.switch_offset for row in rows]
-    assert offsets[-1] <= Refinement().switch_settle
-    assert all(later < earlier for earlier, later in zip(offsets[:-1], offsets[1:], strict=True))
-    assert len(rows) <= 5  # a few re-solves, not a long refinement
+def test_switches_settle_as_a_fixed_point_then_the_grading_goes(spring_mass_refined):
+    history = spring_mass_refined.refinement
+    assert history.final.switch_offset <= Refinement().switch_settle
+    assert len(history.iterations) <= 8  # a few re-solves, not a long refinement
+    assert "polished" in history.message
+    # The polish took the grading intervals out again: fewer than at the most.
+    assert history.final.intervals < max(row.intervals for row in history.iterations)
+
+
+# -- a nonlinear bang-bang problem: the pendulum swing-up ------------------------------------
+PENDULUM_FORCE = 0.5  # |u| <= 0.5: two switches, -, +, - (the swing-up takes 7.59 s)
+
+
+def pendulum() -> ocp.Problem:
+    return ocp.Problem(
+        states=[ocp.Variable("theta"), ocp.Variable("omega")],
+        controls=[ocp.Variable("u", lower=-PENDULUM_FORCE, upper=PENDULUM_FORCE)],
+        dynamics=ocp.Explicit(lambda x, u, t, p: [x[1], -ca.sin(x[0]) + u[0]]),
+        final_time=ocp.FreeTime(lower=0.5, upper=40, guess=10),
+        initial_state={"theta": 0, "omega": 0},
+        final_state={"theta": np.pi, "omega": 0},
+    )
+
+
+@pytest.fixture(scope="module")
+def pendulum_reference() -> np.ndarray:
+    """(t1, t2, t_f) by shooting: minimise t_f over the switch times of -, +, - subject to
+    reaching the top at rest, each arc integrated by DOP853 at 1e-12 (no collocation)."""
+
+    def final_state(times):
+        state, start, force = np.zeros(2), 0.0, -PENDULUM_FORCE
+        for end in times:
+            state = scipy.integrate.solve_ivp(
+                lambda t, y, f=force: [y[1], -np.sin(y[0]) + f],
+                (start, end),
+                state,
+                method="DOP853",
+                rtol=1e-12,
+                atol=1e-12,
+            ).y[:, -1]
+            start, force = end, -force
+        return state - [np.pi, 0.0]
+
+    result = scipy.optimize.minimize(
+        lambda z: z[2],
+        [2.4, 6.3, 7.6],
+        constraints=[{"type": "eq", "fun": final_state}],
+        method="SLSQP",
+        options={"ftol": 1e-14, "maxiter": 200},
+    )
+    assert result.success and np.max(np.abs(final_state(result.x))) < 1e-10
+    return result.x
+
+
+def test_pendulum_swing_up_matches_the_shooting_optimum(pendulum_reference):
+    # Nonlinear: the NLP's solutions are bang-bang at the points, so a switch next to coarse
+    # points stays on a misplaced breakpoint (without grading this run stopped 2e-2 s off
+    # the first switch and 4e-4 s off in t_f, reporting convergence).
+    solution = solve_adaptive(pendulum(), ocp.Mesh.uniform(intervals=10, degree=6))
+    assert solution.refinement.reason == "tolerance"
+    assert abs(solution.final_time - pendulum_reference[2]) < FINAL_TIME_TOL
+    located = np.array(solution.refinement.final.switches)
+    # t_f is flat in the switch times (0.9 s/s^2): 1e-6 in t_f pins them to ~1e-3 s only.
+    assert np.max(np.abs(located - pendulum_reference[:2])) < 1e-3
 
 
 # -- double integrator: within 1e-7 of the closed form ---------------------------------------
@@ -218,12 +281,32 @@ def test_next_mesh_leaves_settled_switches_alone_and_moves_the_others():
     options = Refinement()
     errors, decay = np.zeros(2), np.full(2, np.inf)
     settled = Switch(control=0, time=0.4, position=0.4, before=1.0, after=-1.0)
-    same, raised, split = next_mesh(mesh, errors, decay, options, switches=[settled])
+    same, raised, split = next_mesh(mesh, errors, decay, options, switches=[settled], grade=False)
     assert same is mesh and raised == split == 0
     off = Switch(control=0, time=0.41, position=0.41, before=1.0, after=-1.0)
-    moved, _, _ = next_mesh(mesh, errors, decay, options, switches=[off])
+    moved, _, _ = next_mesh(mesh, errors, decay, options, switches=[off], grade=False)
     assert np.allclose(moved.breakpoints, [0.0, 0.41, 1.0], atol=ROUNDOFF)
     assert switch_offsets(moved, [off])[0] == pytest.approx(0.0, abs=ROUNDOFF)
+
+
+def test_next_mesh_grades_towards_a_switch_until_its_neighbours_resolve_it():
+    mesh = ocp.Mesh.from_breakpoints([0.0, 0.4, 1.0], [6, 6])
+    options = Refinement()
+    switch = Switch(control=0, time=0.4, position=0.4, before=1.0, after=-1.0)
+    graded: set = set()
+    errors, decay = np.zeros(2), np.full(2, np.inf)
+    new, _, _ = next_mesh(mesh, errors, decay, options, switches=[switch], graded=graded)
+    assert switch_resolution(new, [switch])[0] <= options.switch_resolution
+    assert switch_resolution(mesh, [switch])[0] > options.switch_resolution
+    b = new.breakpoints
+    m = int(np.argmin(np.abs(b - 0.4)))
+    assert b[m] == pytest.approx(0.4, abs=ROUNDOFF)
+    # Geometric: each interval towards the switch a tenth of the one before.
+    left, right = np.diff(b[: m + 1])[::-1], np.diff(b[m:])
+    assert np.allclose(left[:-1] / left[1:] * 0.9, GRADING_RATIO, rtol=0.2)
+    assert len(graded) == new.n_intervals - mesh.n_intervals
+    assert all(new.degrees[k] == options.min_degree for k in (m - 1, m))
+    assert right[0] < right[-1]
 
 
 def test_switch_options_are_validated():
@@ -232,6 +315,9 @@ def test_switch_options_are_validated():
             Refinement(switch_tolerance=bad)
     with pytest.raises(ConfigError, match="switches"):
         Refinement(switches="yes")
+    for bad in (0.0, 1.0, False):
+        with pytest.raises(ConfigError, match="switch_resolution"):
+            Refinement(switch_resolution=bad)
     assert Refinement(tolerance=1e-6).switch_settle == pytest.approx(1e-7)
     assert Refinement(switch_tolerance=1e-9).switch_settle == 1e-9
 

@@ -52,11 +52,13 @@ from flexmotion.ocp.problem import Problem
 from flexmotion.ocp.solution import Solution
 from flexmotion.ocp.solve import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE, Solver
 from flexmotion.ocp.switches import (
+    BREAKPOINT_ATOL,
     Switch,
     locate_switches,
     place_switches,
     switch_intervals,
     switch_offsets,
+    switch_resolution,
 )
 
 __all__ = [
@@ -123,6 +125,15 @@ class Refinement:
         A switch has settled when it is this close (as a fraction of the horizon) to a
         breakpoint; refinement does not stop for the tolerance before all have. Default
         ``SWITCH_TOLERANCE_RATIO * tolerance``.
+    switch_resolution : float
+        The points next to a switch may own stretches of at most this (fraction of the
+        horizon, or ``switch_tolerance`` if larger); coarser neighbours are split
+        geometrically towards the switch. The NLP's solutions are bang-bang *at the points*,
+        so it moves a switch by whole stretches: next to coarse ones a misplaced breakpoint
+        can look settled (a swing-up pendulum stopped 2e-2 s off its switch, 4e-4 s off in
+        t_f). Finer is not better: next to a switch the control's bound multipliers vanish,
+        and IPOPT leaves points of tiny stretch off their bounds (on the two-mass-spring
+        1e-4 cost 7e-7 in t_f, 1e-3 cost 5e-9 .. 3e-7).
     """
 
     tolerance: float = 1e-6
@@ -137,6 +148,7 @@ class Refinement:
     clip_controls: bool = False
     switches: bool = True
     switch_tolerance: float | None = None
+    switch_resolution: float = 1e-3
 
     @property
     def switch_settle(self) -> float:
@@ -171,6 +183,14 @@ class Refinement:
         if not (isinstance(self.simulation_rtol, int | float) and 0 < self.simulation_rtol < 1):
             raise ConfigError(
                 f"`simulation_rtol` must be a number in (0, 1), got {self.simulation_rtol!r}"
+            )
+        if not (
+            isinstance(self.switch_resolution, int | float)
+            and not isinstance(self.switch_resolution, bool)
+            and 0 < self.switch_resolution < 1
+        ):
+            raise ConfigError(
+                f"`switch_resolution` must be a number in (0, 1), got {self.switch_resolution!r}"
             )
         tol = self.switch_tolerance
         if tol is not None and (
@@ -321,6 +341,8 @@ def next_mesh(
     bracket: np.ndarray | None = None,
     previous: tuple[Mesh, np.ndarray] | None = None,
     switches: Sequence[Switch] | None = None,
+    graded: set[float] | None = None,
+    grade: bool = True,
 ) -> tuple[Mesh, int, int]:
     """The refined mesh for given interval errors and smoothness indicators.
 
@@ -351,6 +373,13 @@ def next_mesh(
         one (:func:`~flexmotion.ocp.switches.place_switches`: the nearer end of its interval
         moved onto it, or the interval split there), and the intervals that changes are left
         out of the ph rule this time: their error comes from the misplaced switch.
+    graded : set of float, optional
+        If given, the breakpoints switch placement puts in (on a switch, or grading towards
+        one) are added to it, so a caller can take them out again once the switches have
+        settled (all but those on the switches).
+    grade : bool
+        Grade the mesh towards unsettled switches (``options.switch_resolution``); without,
+        a switch only gets its breakpoint and counts as settled by its offset alone.
 
     Returns
     -------
@@ -370,8 +399,8 @@ def next_mesh(
     stalled = _stalled(mesh, errors, previous)
     moving = np.zeros(0)
     if switches:
-        offsets = switch_offsets(mesh, switches)
-        moving = np.array([s.position for s in switches])[offsets > options.switch_settle]
+        unsettled = ~_settled(mesh, switches, options, grade=grade)
+        moving = np.array([s.position for s in switches])[unsettled]
         errors = np.where(switch_intervals(mesh, moving), 0.0, errors)
     breakpoints = [0.0]
     degrees: list[int] = []
@@ -409,7 +438,16 @@ def next_mesh(
         split += 1
     refined = mesh if raised == split == 0 else Mesh.from_breakpoints(breakpoints, degrees)
     if moving.size:
-        refined = place_switches(refined, moving)
+        before = refined.breakpoints
+        refined = place_switches(
+            refined,
+            moving,
+            resolution=max(options.switch_settle, options.switch_resolution) if grade else None,
+            degree=options.min_degree,
+        )
+        if graded is not None:
+            new = ~_near(refined.breakpoints, before)
+            graded.update(refined.breakpoints[new].tolist())
         split += int(np.count_nonzero(switch_intervals(mesh, moving)))
     return refined, raised, split
 
@@ -471,6 +509,17 @@ def estimate_solution_errors(
     )
 
 
+def _settled(
+    mesh: Mesh, switches: Sequence[Switch], options: Refinement, *, grade: bool = True
+) -> np.ndarray:
+    """Switches within the switch tolerance of a breakpoint (whose neighbours resolve them)."""
+    tol = options.switch_settle
+    settled = switch_offsets(mesh, switches) <= tol
+    if grade:
+        settled &= switch_resolution(mesh, switches) <= max(tol, options.switch_resolution)
+    return settled
+
+
 def _stalled(
     mesh: Mesh, errors: np.ndarray, previous: tuple[Mesh, np.ndarray] | None
 ) -> np.ndarray:
@@ -487,6 +536,23 @@ def _stalled(
         if same and old_mesh.degrees[j] < mesh.degrees[k]:
             stalled[k] = errors[k] > STALL_RATIO * old_errors[j]
     return stalled
+
+
+def _near(values: np.ndarray, others) -> np.ndarray:
+    """Which ``values`` lie within ``BREAKPOINT_ATOL`` of one of ``others``."""
+    others = np.asarray(list(others), dtype=float)
+    if others.size == 0:
+        return np.zeros(np.shape(values), dtype=bool)
+    return np.min(np.abs(np.asarray(values)[:, None] - others[None, :]), axis=1) <= BREAKPOINT_ATOL
+
+
+def _without(mesh: Mesh, remove: np.ndarray) -> Mesh:
+    """``mesh`` without the breakpoints flagged in ``remove`` (merged: largest degree)."""
+    keep = mesh.breakpoints[~remove].tolist()
+    starts = np.searchsorted(mesh.breakpoints, keep[:-1])
+    ends = np.searchsorted(mesh.breakpoints, keep[1:])
+    degrees = [max(mesh.degrees[a:b]) for a, b in zip(starts, ends, strict=True)]
+    return Mesh.from_breakpoints(keep, degrees)
 
 
 def _attach(solution: Solution, history: RefinementHistory, errors: MeshErrors | None):
@@ -555,12 +621,9 @@ def solve_adaptive(
             f"{options.max_points}; raise `Refinement.max_points` or start coarser"
         )
     simulate_always = options.estimate in ("simulation", "both")
-    rows: list[MeshIteration] = []
-    best: tuple[Solution, MeshErrors] | None = None
-    current, start_guess = mesh, guess
-    previous: tuple[Mesh, np.ndarray] | None = None
-    reason, message = "iteration_limit", ""
-    for iteration in range(options.max_iterations + 1):
+
+    def attempt(current: Mesh, start_guess, iteration: int):
+        """Solve on one mesh; the solution, its errors, driving error, switches and row."""
         started = time.perf_counter()
         solver = None if solvers is None else solvers.get(current)
         if solver is None:
@@ -578,26 +641,17 @@ def solve_adaptive(
         solution = solver.solve(problem, guess=start_guess)
         elapsed = time.perf_counter() - started
         if not solution.success:
-            rows.append(
-                MeshIteration(
-                    iteration=iteration,
-                    mesh=current,
-                    max_error=math.nan,
-                    nlp_iterations=solution.iterations,
-                    solve_time=elapsed,
-                    nlp_success=False,
-                    errors=np.full(current.n_intervals, np.nan),
-                    final_time=solution.final_time,
-                )
+            row = MeshIteration(
+                iteration=iteration,
+                mesh=current,
+                max_error=math.nan,
+                nlp_iterations=solution.iterations,
+                solve_time=elapsed,
+                nlp_success=False,
+                errors=np.full(current.n_intervals, np.nan),
+                final_time=solution.final_time,
             )
-            reason = "nlp_failure"
-            message = f"the NLP on mesh iteration {iteration} failed ({solution.status}): "
-            message += solution.message
-            if best is not None:
-                message += f" Returning the solution of iteration {iteration - 1}."
-            else:
-                best = (solution, None)
-            break
+            return solution, None, None, (), row
         errors = estimate_solution_errors(
             solution,
             tolerance=options.tolerance,
@@ -611,24 +665,46 @@ def solve_adaptive(
         # Located (cheaply) either way, so the history shows them; acted on only if asked.
         switches = locate_switches(problem, current, solution.t, solution.u)
         offsets = switch_offsets(current, switches)
-        offset = float(np.max(offsets)) if offsets.size else math.nan
-        settled = not options.switches or not offsets.size or offset <= options.switch_settle
-        rows.append(
-            MeshIteration(
-                iteration=iteration,
-                mesh=current,
-                max_error=float(np.max(driving)),
-                nlp_iterations=solution.iterations,
-                solve_time=elapsed,
-                nlp_success=True,
-                errors=driving,
-                simulation_error=float(sim),
-                final_time=solution.final_time,
-                switches=tuple(s.time for s in switches),
-                switch_offset=offset,
-            )
+        row = MeshIteration(
+            iteration=iteration,
+            mesh=current,
+            max_error=float(np.max(driving)),
+            nlp_iterations=solution.iterations,
+            solve_time=elapsed,
+            nlp_success=True,
+            errors=driving,
+            simulation_error=float(sim),
+            final_time=solution.final_time,
+            switches=tuple(s.time for s in switches),
+            switch_offset=float(np.max(offsets)) if offsets.size else math.nan,
         )
+        return solution, errors, driving, switches, row
+
+    rows: list[MeshIteration] = []
+    best: tuple[Solution, MeshErrors] | None = None
+    current, start_guess = mesh, guess
+    previous: tuple[Mesh, np.ndarray] | None = None
+    graded: set[float] = set()  # breakpoints switch placement put in (on and towards switches)
+    polish: tuple | None = None  # (best, rows, message) when the graded switches settled
+    reason, message = "iteration_limit", ""
+    for iteration in range(options.max_iterations + 1):
+        solution, errors, driving, switches, row = attempt(current, start_guess, iteration)
+        rows.append(row)
+        if errors is None:
+            reason = "nlp_failure"
+            message = f"the NLP on mesh iteration {iteration} failed ({solution.status}): "
+            message += solution.message
+            if best is not None:
+                message += f" Returning the solution of iteration {iteration - 1}."
+            else:
+                best = (solution, None)
+            break
         best = (solution, errors)
+        offset = row.switch_offset
+        grading = polish is None
+        settled = not options.switches or bool(
+            np.all(_settled(current, switches, options, grade=grading))
+        )
         met = np.max(driving) <= options.tolerance
         if met and settled:
             reason = "tolerance"
@@ -641,14 +717,26 @@ def solve_adaptive(
                     f"; {len(switches)} switches on breakpoints (within {offset:.1e} "
                     f"<= {options.switch_settle:.0e} of the horizon)"
                 )
+                # Every breakpoint switch placement put in, but those on the switches now.
+                remove = _near(current.breakpoints, graded)
+                on = [np.argmin(np.abs(current.breakpoints - w.position)) for w in switches]
+                remove[[0, -1, *on]] = False
+                if grading and remove.any() and iteration < options.max_iterations:
+                    # Polish: the grading found the switches; without it the arcs are clean.
+                    polish = (best, len(rows), message)
+                    current, start_guess = _without(current, remove), solution
+                    continue
+                if not grading:
+                    message += "; polished without the grading intervals next to the switches"
             break
         if iteration == options.max_iterations:
             reason = "iteration_limit"
             if met:
                 message = (
-                    f"error {np.max(driving):.2e} <= tolerance {options.tolerance:.0e}, but a "
-                    f"switch is still {offset:.1e} of the horizon from its breakpoint (> "
-                    f"switch_tolerance {options.switch_settle:.0e}) after "
+                    f"error {np.max(driving):.2e} <= tolerance {options.tolerance:.0e}, but the "
+                    f"switches have not settled on breakpoints (offset {offset:.1e}, "
+                    f"resolution {np.max(switch_resolution(current, switches)):.1e} of the "
+                    f"horizon; switch_tolerance {options.switch_settle:.0e}) after "
                     f"{options.max_iterations} refinements; raise `Refinement.max_iterations` "
                     "or `Refinement.switch_tolerance`"
                 )
@@ -668,6 +756,8 @@ def solve_adaptive(
             bracket=errors.bracket,
             previous=previous,
             switches=switches if options.switches else None,
+            graded=graded,
+            grade=grading,
         )
         previous = (current, driving)
         if refined.n_points > options.max_points:
@@ -679,6 +769,14 @@ def solve_adaptive(
             )
             break
         current, start_guess = refined, solution
+    if polish is not None and reason != "tolerance":
+        # The polish did not finish: return the graded solution, which met the tolerance.
+        best, kept, settled_message = polish
+        message = (
+            f"{settled_message}; a polish without the grading intervals stopped "
+            f"({reason}: {message}) and was dropped"
+        )
+        rows, reason = rows[:kept], "tolerance"
     history = RefinementHistory(tuple(rows), reason, message, options.tolerance)
     if verbose:
         print(history.table())

@@ -45,25 +45,33 @@ import casadi as ca
 import numpy as np
 
 from flexmotion.errors import ConfigError
+from flexmotion.ocp.collocation import lgr_weights
 from flexmotion.ocp.mesh import Mesh
 from flexmotion.ocp.problem import Explicit, Problem, _as_list
 
 __all__ = [
+    "BREAKPOINT_ATOL",
+    "GRADING_RATIO",
     "MAX_TRANSITION_POINTS",
     "SATURATION_FRACTION",
     "SNAP_FRACTION",
+    "TRANSITION_FRACTION",
     "Switch",
     "affine_controls",
     "locate_switches",
     "place_switches",
     "switch_intervals",
     "switch_offsets",
+    "switch_resolution",
 ]
 
 SATURATION_FRACTION = 0.05  # a control this close to a bound (of its range) is at the bound
 MAX_TRANSITION_POINTS = 3  # at most this many points between two bang arcs: a switch, not a ramp
+TRANSITION_FRACTION = 0.05  # ... or more points, but lasting at most this much of either arc
 MIN_ARC_POINTS = 2  # an arc needs this many points at its bound (one point may be ringing)
 SNAP_FRACTION = 0.25  # a breakpoint this close (of the interval) to a switch is moved onto it
+GRADING_RATIO = 0.1  # each grading interval next to a switch is this much narrower
+BREAKPOINT_ATOL = 1e-12  # positions this close are one breakpoint (meshes store fractions)
 
 
 @dataclass(frozen=True)
@@ -162,7 +170,8 @@ def locate_switches(
     A switch needs: a control the Hamiltonian is linear in (:func:`affine_controls`) with
     finite bounds; at least ``MIN_ARC_POINTS`` collocation points within
     ``SATURATION_FRACTION`` of one bound, then as many at the other bound, with at most
-    ``MAX_TRANSITION_POINTS`` points in between. Its time is the impulse-equivalent switch
+    ``MAX_TRANSITION_POINTS`` points in between, or more that last at most
+    ``TRANSITION_FRACTION`` of the shorter arc. Its time is the impulse-equivalent switch
     of the module docstring.
 
     Parameters
@@ -200,10 +209,16 @@ def locate_switches(
         labels = np.where(u[c] >= upper - margin, 1, np.where(u[c] <= lower + margin, -1, 0))
         arcs = _arcs(labels)
         for before, after in zip(arcs[:-1], arcs[1:], strict=True):
-            gap = after[1] - before[2] - 1
             if before[3] < MIN_ARC_POINTS or after[3] < MIN_ARC_POINTS:
                 continue
-            if gap > MAX_TRANSITION_POINTS:
+            gap = after[1] - before[2] - 1
+            # Graded intervals next to a switch hold many points of tiny stretch, where the
+            # control is free to leave its bound (IPOPT's barrier, the switching function ~0).
+            lasting = np.sum(weights[before[2] + 1 : after[1]])
+            arcs_last = min(
+                np.sum(weights[before[1] : before[2] + 1]), np.sum(weights[after[1] : after[2] + 1])
+            )
+            if gap > MAX_TRANSITION_POINTS and lasting > TRANSITION_FRACTION * arcs_last:
                 continue
             high, low = (upper, lower) if before[0] > 0 else (lower, upper)
             first = (before[1] + before[2] + 1) // 2  # the middle of each arc
@@ -215,14 +230,39 @@ def locate_switches(
     return tuple(sorted(switches, key=lambda s: s.time))
 
 
-def place_switches(mesh: Mesh, positions, *, snap: float = SNAP_FRACTION) -> Mesh:
-    """Put a breakpoint on every given position: move the nearest one or split an interval.
+def _end_stretches(breakpoints, degrees, m: int) -> tuple[float, float]:
+    """Stretches of the last point before and the first point after breakpoint m (in s)."""
+    left = right = 0.0
+    if m > 0:
+        left = (breakpoints[m] - breakpoints[m - 1]) * lgr_weights(degrees[m - 1])[-1] / 2
+    if m < len(degrees):
+        right = (breakpoints[m + 1] - breakpoints[m]) * lgr_weights(degrees[m])[0] / 2
+    return left, right
+
+
+def place_switches(
+    mesh: Mesh,
+    positions,
+    *,
+    snap: float = SNAP_FRACTION,
+    resolution: float | None = None,
+    degree: int = 3,
+    ratio: float = GRADING_RATIO,
+) -> Mesh:
+    """Put a breakpoint on every given position and grade the mesh towards it.
 
     For a position inside interval k, the nearer end of k is moved onto it when the distance
     is at most ``snap`` of the interval's width (a breakpoint placed on this switch before,
     which the new estimate has moved a little); otherwise interval k is split there, both
     parts keeping its degree. A breakpoint is moved for one position only, and the horizon
     ends never move.
+
+    With ``resolution``, the intervals on both sides are then split geometrically (each new
+    one ``ratio`` of its neighbour's width, ``degree`` points) until the points next to the
+    switch own stretches of at most ``resolution``. The NLP places a switch between two
+    collocation points (its solutions are bang-bang at the points, with few fractional
+    values), so next to a breakpoint it cannot move the switch by less than those stretches:
+    a coarse neighbour would let a misplaced breakpoint look settled.
 
     Parameters
     ----------
@@ -231,40 +271,78 @@ def place_switches(mesh: Mesh, positions, *, snap: float = SNAP_FRACTION) -> Mes
         Normalised positions ``s`` in (0, 1).
     snap : float
         In [0, 0.5).
+    resolution : float, optional
+        Largest stretch (fraction of the horizon) of the points next to a switch.
+    degree : int
+        Points of the grading intervals.
+    ratio : float
+        Width of each grading interval relative to the one it splits, in (0, 0.5].
 
     Returns
     -------
     Mesh
-        The same object when every position already is a breakpoint.
+        The same object when nothing changed.
     """
     if not (isinstance(snap, int | float) and 0 <= snap < 0.5):
         raise ConfigError(f"`snap` must be a number in [0, 0.5), got {snap!r}")
-    positions = np.asarray(positions, dtype=float).ravel()
-    breakpoints = mesh.breakpoints.copy()
-    degrees = list(mesh.degrees)
-    moved: set[int] = set()
-    inserted: list[tuple[float, int]] = []
-    for s in np.sort(positions):
-        if not 0 < s < 1 or np.any(breakpoints == s):
+    if not (isinstance(ratio, int | float) and 0 < ratio <= 0.5):
+        raise ConfigError(f"`ratio` must be a number in (0, 0.5], got {ratio!r}")
+    if resolution is not None and not (isinstance(resolution, int | float) and resolution > 0):
+        raise ConfigError(f"`resolution` must be None or a number > 0, got {resolution!r}")
+    b = mesh.breakpoints.tolist()
+    d = list(mesh.degrees)
+    placed: set[float] = set()
+    for s in np.sort(np.asarray(positions, dtype=float).ravel()):
+        if not 0 < s < 1:
             continue
-        k = int(np.searchsorted(breakpoints, s, side="right")) - 1
-        width = breakpoints[k + 1] - breakpoints[k]
-        ends = [m for m in (k, k + 1) if 0 < m < breakpoints.size - 1 and m not in moved]
-        near = min(ends, key=lambda m: abs(breakpoints[m] - s), default=None)
-        if near is not None and abs(breakpoints[near] - s) <= snap * width:
-            breakpoints[near] = s
-            moved.add(near)
+        s = float(s)
+        close = [x for x in b if abs(x - s) <= BREAKPOINT_ATOL]
+        if close:
+            s = close[0]
         else:
-            inserted.append((float(s), degrees[k]))
-    if not moved and not inserted:
+            k = int(np.searchsorted(b, s, side="right")) - 1
+            width = b[k + 1] - b[k]
+            ends = [m for m in (k, k + 1) if 0 < m < len(b) - 1 and b[m] not in placed]
+            near = min(ends, key=lambda m: abs(b[m] - s), default=None)
+            if near is not None and abs(b[near] - s) <= snap * width:
+                b[near] = s
+            else:
+                b.insert(k + 1, s)
+                d.insert(k + 1, d[k])
+        placed.add(s)
+        if resolution is None:
+            continue
+        m = b.index(s)
+        while m > 0 and _end_stretches(b, d, m)[0] > resolution:  # grade to the left
+            b.insert(m, s - ratio * (s - b[m - 1]))
+            d.insert(m, degree)
+            m += 1
+        while m < len(d) and _end_stretches(b, d, m)[1] > resolution:  # and to the right
+            b.insert(m + 1, s + ratio * (b[m + 1] - s))
+            d.insert(m + 1, d[m])
+            d[m] = degree
+    if b == mesh.breakpoints.tolist() and tuple(d) == mesh.degrees:
         return mesh
-    # Splitting keeps the degree of the interval the new breakpoint falls in.
-    new_breaks = [*breakpoints.tolist(), *(s for s, _ in inserted)]
-    order = np.argsort(new_breaks)
-    new_breaks = np.asarray(new_breaks)[order]
-    old_index = np.searchsorted(breakpoints, new_breaks[:-1], side="right") - 1
-    new_degrees = [degrees[min(int(k), len(degrees) - 1)] for k in old_index]
-    return Mesh.from_breakpoints(new_breaks, new_degrees)
+    return Mesh.from_breakpoints(b, d)
+
+
+def switch_resolution(mesh: Mesh, switches) -> np.ndarray:
+    """Largest stretch of the points next to each switch's nearest breakpoint (of the horizon).
+
+    How far the NLP can move that switch at the least: a switch has settled when both its
+    offset (:func:`switch_offsets`) and this are within the switch tolerance.
+
+    Returns
+    -------
+    ndarray, shape (n_switches,)
+    """
+    positions = np.array([s.position for s in switches], dtype=float)
+    b = mesh.breakpoints
+    out = np.empty(positions.size)
+    for i, s in enumerate(positions):
+        m = int(np.argmin(np.abs(b - s)))
+        out[i] = max(_end_stretches(b, mesh.degrees, m))
+    return out
 
 
 def switch_offsets(mesh: Mesh, switches) -> np.ndarray:
