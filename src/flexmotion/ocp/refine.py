@@ -21,15 +21,19 @@ between p and h:
 
 **Bang-bang switches** (:mod:`flexmotion.ocp.switches`, on by default): the GPOPS-II estimate
 does not bound the error of a switch located inside an interval. Where a control the
-Hamiltonian is linear in jumps between its bounds, a breakpoint is put on the
-impulse-equivalent switching time (an existing one moved there, or an interval split), and the
-problem re-solved until no switch is farther than ``switch_tolerance`` of the horizon from a
-breakpoint (detection after Agamawi, Hager & Rao, AIAA SciTech 2020; a fixed-point iteration
+Hamiltonian is linear in jumps between its bounds (detection after Agamawi, Hager & Rao, AIAA
+SciTech 2020), a breakpoint is put on the impulse-equivalent switching time (an existing one
+moved there, or an interval split) and the mesh is graded geometrically towards it until the
+points next to it own at most ``switch_resolution`` of the horizon; the problem is re-solved
+until every switch is within ``switch_tolerance`` of its breakpoint (a fixed-point iteration
 in the spirit of the nonsmoothness location of Liu, Hager & Rao 2015). The loop stops for the
-tolerance only when the error estimate is met *and* the switches have settled.
+tolerance only when the error estimate is met *and* the switches have settled. Then the
+breakpoints put in for the switches, but those on them, are taken out and the problem solved
+once more ("polish"; kept only if it meets the tolerance with the switches still on their
+breakpoints): the grading is needed to find a switch, not to represent the solution.
 
-Intervals are never merged or reduced (Liu, Hager & Rao's mesh size reduction is left out:
-without a guarantee it can undo a split and make the loop cycle). Each NLP is warm-started
+Intervals are never merged or reduced otherwise (Liu, Hager & Rao's mesh size reduction is
+left out: without a guarantee it can undo a split and make the loop cycle). Each NLP is warm-started
 from the previous solution. The loop stops when the estimate meets the tolerance, at the
 iteration limit, when an NLP fails, or when the next mesh would exceed the point budget; the
 reason is always reported.
@@ -40,8 +44,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, MutableMapping, Sequence
-from dataclasses import dataclass, field, fields
-from typing import Literal
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -49,6 +52,14 @@ from flexmotion.errors import ConfigError
 from flexmotion.ocp.error import DECAY_MIN_DEGREE, JUMP_FRACTION, MeshErrors, estimate_errors
 from flexmotion.ocp.mesh import Mesh
 from flexmotion.ocp.problem import Problem
+from flexmotion.ocp.refine_types import (
+    ESTIMATES,
+    REASONS,
+    SWITCH_TOLERANCE_RATIO,
+    MeshIteration,
+    Refinement,
+    RefinementHistory,
+)
 from flexmotion.ocp.solution import Solution
 from flexmotion.ocp.solve import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE, Solver
 from flexmotion.ocp.switches import (
@@ -63,6 +74,7 @@ from flexmotion.ocp.switches import (
 
 __all__ = [
     "ESTIMATES",
+    "SWITCH_TOLERANCE_RATIO",
     "MeshIteration",
     "REASONS",
     "Refinement",
@@ -75,237 +87,8 @@ __all__ = [
     "split_count",
 ]
 
-ESTIMATES = ("collocation", "simulation", "both")
-REASONS = ("tolerance", "iteration_limit", "nlp_failure", "point_budget")
 STALL_RATIO = 0.5  # a raised degree must at least halve an interval's error, else it splits
 MIN_PIECE_FRACTION = 1e-3  # new breakpoints closer than this (of the interval) are merged
-SWITCH_TOLERANCE_RATIO = 0.1  # default switch_tolerance = this * tolerance (of the horizon)
-
-
-@dataclass(frozen=True)
-class Refinement:
-    """Options of the hp mesh refinement (keyword-only, validated).
-
-    Parameters
-    ----------
-    tolerance : float
-        Target relative error (GPOPS-II scaling, ``1 + max |x|`` per state and interval) and
-        path-constraint violation between the nodes. The paper's accuracy is 1e-6.
-    max_iterations : int
-        Maximum number of mesh refinements; the NLP is solved at most ``max_iterations + 1``
-        times (iteration 0 is the starting mesh). 0 only estimates the error of the start mesh.
-    min_degree, max_degree : int
-        Degrees (LGR points per interval) new intervals start at and may grow to.
-    max_points : int
-        Point budget: refinement stops rather than build a mesh with more collocation points.
-    smoothness : float
-        Decay rate of the Legendre coefficients above which an interval counts as smooth
-        (``|a_k| ~ exp(-smoothness k)``); below it the interval is split, not raised.
-    estimate : {"collocation", "simulation", "both"}
-        Which error drives the refinement: the GPOPS-II collocation estimate, the forward
-        simulation estimate, or the larger of both. The path violation always counts.
-    simulation_rtol : float
-        Relative tolerance of the forward simulation (``atol`` is 1e-3 of it).
-    costate : bool
-        Also require the costate equation ``lambda' = -H_x`` to hold to the tolerance between
-        the nodes (:func:`~flexmotion.ocp.error.costate_error`): the state estimate sees the
-        dynamics, not optimality. Skipped for problems with path constraints and in intervals
-        where a state bound is active.
-    clip_controls : bool
-        Clip the interpolated controls to their bounds inside the estimate (the applicable
-        control). It makes the overshoot of the control polynomial across a switch visible
-        in a state driven by the control alone (``tau' = u``), which then needs every switch
-        isolated in a very narrow interval. False (default) is the published GPOPS-II
-        estimate; states further down an integrator chain see a switch either way.
-    switches : bool
-        Put a breakpoint on every bang-bang switch and re-solve until the switches stop moving
-        (:mod:`flexmotion.ocp.switches`). Acts only on controls the Hamiltonian is linear in
-        that jump between their bounds; other problems are refined as without it.
-    switch_tolerance : float, optional
-        A switch has settled when it is this close (as a fraction of the horizon) to a
-        breakpoint; refinement does not stop for the tolerance before all have. Default
-        ``SWITCH_TOLERANCE_RATIO * tolerance``.
-    switch_resolution : float
-        The points next to a switch may own stretches of at most this (fraction of the
-        horizon, or ``switch_tolerance`` if larger); coarser neighbours are split
-        geometrically towards the switch. The NLP's solutions are bang-bang *at the points*,
-        so it moves a switch by whole stretches: next to coarse ones a misplaced breakpoint
-        can look settled (a swing-up pendulum stopped 2e-2 s off its switch, 4e-4 s off in
-        t_f). Finer is not better: next to a switch the control's bound multipliers vanish,
-        and IPOPT leaves points of tiny stretch off their bounds (on the two-mass-spring
-        1e-4 cost 7e-7 in t_f, 1e-3 cost 5e-9 .. 3e-7).
-    """
-
-    tolerance: float = 1e-6
-    max_iterations: int = 10
-    min_degree: int = 3
-    max_degree: int = 14
-    max_points: int = 2000
-    smoothness: float = 0.5
-    estimate: Literal["collocation", "simulation", "both"] = "collocation"
-    simulation_rtol: float = 1e-10
-    costate: bool = True
-    clip_controls: bool = False
-    switches: bool = True
-    switch_tolerance: float | None = None
-    switch_resolution: float = 1e-3
-
-    @property
-    def switch_settle(self) -> float:
-        """The switch tolerance in effect (fraction of the horizon)."""
-        if self.switch_tolerance is None:
-            return SWITCH_TOLERANCE_RATIO * self.tolerance
-        return float(self.switch_tolerance)
-
-    def __post_init__(self):
-        if not (isinstance(self.tolerance, int | float) and 0 < self.tolerance < 1):
-            raise ConfigError(f"`tolerance` must be a number in (0, 1), got {self.tolerance!r}")
-        for name, low in (("max_iterations", 0), ("min_degree", 1), ("max_points", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ConfigError(f"`{name}` must be an integer >= {low}, got {value!r}")
-        if (
-            isinstance(self.max_degree, bool)
-            or not isinstance(self.max_degree, int)
-            or self.max_degree < self.min_degree
-        ):
-            raise ConfigError(
-                f"`max_degree` must be an integer >= min_degree ({self.min_degree}), "
-                f"got {self.max_degree!r}"
-            )
-        if not (isinstance(self.smoothness, int | float) and self.smoothness > 0):
-            raise ConfigError(f"`smoothness` must be a number > 0, got {self.smoothness!r}")
-        if self.estimate not in ESTIMATES:
-            raise ConfigError(f"`estimate` must be one of {ESTIMATES}, got {self.estimate!r}")
-        for name in ("costate", "clip_controls", "switches"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"`{name}` must be a bool, got {getattr(self, name)!r}")
-        if not (isinstance(self.simulation_rtol, int | float) and 0 < self.simulation_rtol < 1):
-            raise ConfigError(
-                f"`simulation_rtol` must be a number in (0, 1), got {self.simulation_rtol!r}"
-            )
-        if not (
-            isinstance(self.switch_resolution, int | float)
-            and not isinstance(self.switch_resolution, bool)
-            and 0 < self.switch_resolution < 1
-        ):
-            raise ConfigError(
-                f"`switch_resolution` must be a number in (0, 1), got {self.switch_resolution!r}"
-            )
-        tol = self.switch_tolerance
-        if tol is not None and (
-            isinstance(tol, bool) or not isinstance(tol, int | float) or not 0 < tol < 1
-        ):
-            raise ConfigError(f"`switch_tolerance` must be None or a number in (0, 1), got {tol!r}")
-
-
-@dataclass(frozen=True)
-class MeshIteration:
-    """One row of the mesh history.
-
-    Attributes
-    ----------
-    iteration : int
-        0 for the starting mesh.
-    mesh : Mesh
-        The mesh that was solved.
-    max_error : float
-        Largest interval error estimate (``nan`` when the NLP failed).
-    nlp_iterations : int
-        IPOPT iterations of this solve.
-    solve_time : float
-        Wall time of this solve, s.
-    nlp_success : bool
-        Whether the NLP converged.
-    errors : ndarray, shape (n_intervals,)
-        The driving error estimate per interval.
-    simulation_error : float
-        Largest forward-simulation error (``nan`` if not computed).
-    final_time : float
-        ``t_f`` of this solve.
-    switches : tuple of float
-        Bang-bang switching times located in this solution (empty when none); recorded also
-        with ``Refinement(switches=False)``, which does not act on them.
-    switch_offset : float
-        Largest distance of a switch from its nearest breakpoint, as a fraction of the
-        horizon (``nan`` without switches): how far the next mesh moves a breakpoint.
-    """
-
-    iteration: int
-    mesh: Mesh
-    max_error: float
-    nlp_iterations: int
-    solve_time: float
-    nlp_success: bool
-    errors: np.ndarray = field(repr=False)
-    simulation_error: float = float("nan")
-    final_time: float = float("nan")
-    switches: tuple[float, ...] = ()
-    switch_offset: float = float("nan")
-
-    @property
-    def intervals(self) -> int:
-        """Number of mesh intervals."""
-        return self.mesh.n_intervals
-
-    @property
-    def points(self) -> int:
-        """Number of collocation points."""
-        return self.mesh.n_points
-
-
-@dataclass(frozen=True)
-class RefinementHistory:
-    """What the refinement did and why it stopped.
-
-    Attributes
-    ----------
-    iterations : tuple of MeshIteration
-        One per NLP solve, in order.
-    reason : {"tolerance", "iteration_limit", "nlp_failure", "point_budget"}
-        Why the loop stopped.
-    message : str
-        The reason in words, with a suggestion when the tolerance was not met.
-    tolerance : float
-        The requested tolerance.
-    """
-
-    iterations: tuple[MeshIteration, ...]
-    reason: Literal["tolerance", "iteration_limit", "nlp_failure", "point_budget"]
-    message: str
-    tolerance: float
-
-    @property
-    def converged(self) -> bool:
-        """True when the tolerance was met."""
-        return self.reason == "tolerance"
-
-    @property
-    def final(self) -> MeshIteration:
-        """The last iteration."""
-        return self.iterations[-1]
-
-    def table(self) -> str:
-        """The history as a fixed-width table, ending with the termination reason."""
-        lines = [
-            f"{'iter':>4} {'intervals':>9} {'points':>6} {'max error':>10} "
-            f"{'sim error':>10} {'NLP it':>6} {'time/s':>7} {'t_f':>14} {'switches':>8} "
-            f"{'offset':>9}"
-        ]
-        for row in self.iterations:
-            lines.append(
-                f"{row.iteration:>4} {row.intervals:>9} {row.points:>6} "
-                f"{_number(row.max_error):>10} {_number(row.simulation_error):>10} "
-                f"{row.nlp_iterations:>6} "
-                f"{row.solve_time:>7.2f} {row.final_time:>14.10g} {len(row.switches):>8} "
-                f"{_number(row.switch_offset):>9}" + ("" if row.nlp_success else "  NLP failed")
-            )
-        lines.append(f"stopped: {self.reason} -- {self.message}")
-        return "\n".join(lines)
-
-
-def _number(value: float) -> str:
-    return "-" if math.isnan(value) else f"{value:.2e}"
 
 
 def ph_degree_increase(error: float, tolerance: float, degree: int) -> int:

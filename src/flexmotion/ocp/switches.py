@@ -34,6 +34,14 @@ one) and re-solves until no estimate moves by more than a tolerance: the iterati
 nonsmoothness location of Liu, Hager & Rao (J. Franklin Inst. 352, 2015), driven to a fixed
 point instead of the switch-time variables of Agamawi et al., which would need the
 transcription to change.
+
+Grading. The NLP's solutions are bang-bang *at the collocation points* (like a linear
+program's, with few fractional values), so it moves a switch by whole stretches ``w_p``. Next
+to coarse points a misplaced breakpoint can therefore be a fixed point: a pendulum swing-up
+(|u| <= 0.5) stopped 2e-2 s off its first switch and 4e-4 s off in t_f. :func:`place_switches`
+grades the mesh geometrically towards each switch until the points next to it own at most a
+given resolution, which bounds that dead zone; refinement takes the grading out again once
+the switches have settled.
 """
 
 from __future__ import annotations
