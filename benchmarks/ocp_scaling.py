@@ -15,8 +15,10 @@ with the fitted log-log slope of ms per iteration against points. A variant is
 written as r = ẋ − f = 0, i.e. the NLP with the state derivatives V lifted, which flexmotion
 built for explicit dynamics before) or ``floor``; an IPOPT/MUMPS option set (``--list``); for
 the floor, the order of the variables (per-variable blocks or interleaved per point, the free
-time first or last, or a fixed time). ``--profile`` and ``--kkt`` say where IPOPT's own time
-goes (see ``--help``).
+time first or last, or a fixed time). ``stagewise-fatrop`` / ``stagewise-ipopt`` solve the
+floor's problem in the stage-wise (integral Radau) form with Fatrop's Riccati-based
+interior-point method or IPOPT. ``--profile`` and ``--kkt`` say where IPOPT's own time goes
+(see ``--help``).
 """
 
 from __future__ import annotations
@@ -74,6 +76,7 @@ OPTION_SETS = {
 # the free time first or last; "fixed" replaces t_f by 1.01 × its optimum (no dense column;
 # the objective is then a small control-effort term)
 ORDERINGS = ("blocked-last", "blocked-first", "interleaved-last", "interleaved-first", "fixed")
+TOOLS = ("flex", "flex-lifted", "floor", "stagewise-fatrop", "stagewise-ipopt")
 CALLBACKS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 # IPOPT timing-statistics rows reported by --profile (CPU seconds, per iteration)
 PROFILE_ROWS = (
@@ -125,10 +128,7 @@ def profile(variant: str, intervals_list, log=print) -> None:
     options = {**options, "print_level": 7, "print_timing_statistics": "yes"}
     rows = []
     for intervals in intervals_list:
-        if tool in ("flex", "flex-lifted"):
-            _, size, run = _flexmotion(intervals, options, lifted=tool == "flex-lifted")
-        else:
-            _, size, run = _floor(intervals, options, ordering)
+        _, size, run = _builder(tool, intervals, options, ordering)
         with CapturedStdout() as captured:
             run()
         r = parse_ipopt_log(captured.text)
@@ -306,23 +306,97 @@ def _floor(intervals: int, options: dict, ordering: str):
     return build, (int(w.numel()), n_g), run
 
 
+def _stagewise(intervals: int, options: dict, solver: str):
+    """The floor in the stage form a Riccati solver needs, solved by Fatrop or IPOPT.
+
+    Stage k = interval k: state (x at the interval start, t_f), controls (x at the N − 1 other
+    LGR points, u at the N points). The LGR defects D·X = (h/2)·F are written in their
+    equivalent integral form X_{1..N} − X_0 = (h/2)·F·Aᵀ with A = D[:, 1:]⁻¹ (Garg et al.,
+    Automatica 46, 2010), whose last row gives the gap x_{k+1} = x_k + (h/2)·F·A[-1]ᵀ that
+    Fatrop's structure detection needs; t_f is carried as a state with t_f,k+1 = t_f,k.
+    """
+    problem = PROBLEMS["two_mass_spring"]()
+    start = time.perf_counter()
+    nx, nu, n = problem.n_states, problem.n_controls, DEGREE
+    nodes, _ = lgr_nodes_weights(n)
+    integration = np.linalg.inv(lgr_differentiation(n)[:, 1:])
+    fraction = 1.0 / intervals
+    xs = [ca.SX.sym(f"x{k}", nx + 1) for k in range(intervals + 1)]
+    us = [ca.SX.sym(f"u{k}", (n - 1) * nx + n * nu) for k in range(intervals)]
+    x_lo, x_hi = problem.bounds_vector("state")
+    u_lo, u_hi = problem.bounds_vector("control")
+    s = np.append((np.arange(intervals)[:, None] + (nodes[None, :] + 1) / 2).ravel() * fraction, 1)
+    xg, ug = problem.state_guess(s), problem.control_guess_at(s[:-1])
+    t_lo, t_hi = problem.final_time_bounds
+    rows, w, lbx, ubx, x0 = [], [], [], [], []
+
+    def stage_state(k, fixed):
+        w.append(xs[k])
+        lbx.extend([fixed.get(name, x_lo[i]) for i, name in enumerate(problem.states)] + [t_lo])
+        ubx.extend([fixed.get(name, x_hi[i]) for i, name in enumerate(problem.states)] + [t_hi])
+        x0.extend([*xg[:, k * n], problem.final_time_guess])
+
+    for k in range(intervals):
+        xk, tf = xs[k][:nx], xs[k][nx]
+        inner = ca.reshape(us[k][: (n - 1) * nx], nx, n - 1)
+        uk = ca.reshape(us[k][(n - 1) * nx :], nu, n)
+        states = ca.horzcat(xk, inner)
+        rhs = ca.horzcat(*[ca.vertcat(*problem.dynamics(ca.vertsplit(states[:, j]),
+                                                         ca.vertsplit(uk[:, j]), ca))
+                           for j in range(n)])
+        increment = tf * fraction / 2 * rhs @ ca.DM(integration.T)  # (nx, N)
+        rows += [xs[k + 1][:nx] - xk - increment[:, -1], xs[k + 1][nx] - tf,
+                 ca.vec(inner - xk - increment[:, :-1])]
+        stage_state(k, problem.initial_state if k == 0 else {})
+        w.append(us[k])
+        lbx.extend([*np.tile(x_lo, n - 1), *np.tile(u_lo, n)])
+        ubx.extend([*np.tile(x_hi, n - 1), *np.tile(u_hi, n)])
+        x0.extend([*xg[:, k * n + 1 : (k + 1) * n].T.ravel(),
+                   *ug[:, k * n : (k + 1) * n].T.ravel()])
+    stage_state(intervals, problem.final_state)
+    g = ca.vertcat(*rows)
+    nlp = {"x": ca.vertcat(*w), "f": xs[-1][nx], "g": g}
+    n_g = g.numel()
+    if solver == "fatrop":
+        opts = {"structure_detection": "auto", "equality": [True] * n_g,
+                "fatrop": {"tol": TOLERANCE, "print_level": 0}, "print_time": False}
+    else:
+        opts = {"ipopt": {**BASE, "mumps_pivot_order": 2, **options}, "print_time": False}
+    nlpsol = ca.nlpsol("stagewise", solver, nlp, opts)
+    build = time.perf_counter() - start
+    args = {"x0": x0, "lbx": [-np.inf if v is None else v for v in lbx],
+            "ubx": [np.inf if v is None else v for v in ubx], "lbg": 0.0, "ubg": 0.0}
+
+    def run():
+        out = nlpsol(**args)
+        stats = nlpsol.stats()
+        return int(stats["iter_count"]), float(out["f"]), stats
+
+    return build, (int(nlp["x"].numel()), n_g), run
+
+
 def parse_variant(variant: str) -> tuple[str, dict, str]:
     """"tool/options[/ordering]" -> (tool, IPOPT options, floor ordering); raises ValueError."""
     parts = variant.split("/")
     tool, options, ordering = (parts + ["default", "blocked-last"][len(parts) - 1 :])[:3]
-    if tool not in ("flex", "flex-lifted", "floor") or options not in OPTION_SETS or \
+    if tool not in TOOLS or options not in OPTION_SETS or \
             ordering not in ORDERINGS or len(parts) > 3:
-        raise ValueError(f"bad variant {variant!r}: tool flex|flex-lifted|floor, options "
+        raise ValueError(f"bad variant {variant!r}: tool {'|'.join(TOOLS)}, options "
                          f"{sorted(OPTION_SETS)}, ordering {ORDERINGS} (floor only)")
     return tool, OPTION_SETS[options], ordering
 
 
+def _builder(tool: str, intervals: int, options: dict, ordering: str):
+    if tool in ("flex", "flex-lifted"):
+        return _flexmotion(intervals, options, lifted=tool == "flex-lifted")
+    if tool.startswith("stagewise-"):
+        return _stagewise(intervals, options, tool.removeprefix("stagewise-"))
+    return _floor(intervals, options, ordering)
+
+
 def measure(variant: str, intervals: int, repeats: int) -> dict:
     tool, options, ordering = parse_variant(variant)
-    if tool in ("flex", "flex-lifted"):
-        build, size, run = _flexmotion(intervals, options, lifted=tool == "flex-lifted")
-    else:
-        build, size, run = _floor(intervals, options, ordering)
+    build, size, run = _builder(tool, intervals, options, ordering)
     walls, cpus, callbacks, iters, objective = [], [], [], [], np.nan
     for _ in range(repeats):
         wall0, cpu0 = time.perf_counter(), time.process_time()
