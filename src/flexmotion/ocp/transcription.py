@@ -38,9 +38,10 @@ constant sparse matrices, which IPOPT receives as ``jac_g``/``hess_lag``; with
 
 Scaling (Betts, *Practical Methods for Optimal Control*, SIAM 2010, §4.8): every variable is
 divided by a scale (from its bounds, else the guess; ``Variable(scale=…)`` overrides), V by
-x-scale / time span, collocation rows by the state scales, dynamics rows by
-max_j |∂r_i/∂ẋ_j|·(V scale)_j at the guess (= the V scale for explicit dynamics;
-``Implicit(scale=…)`` overrides), path and boundary rows by their largest finite bound (else
+x-scale / time span, collocation rows by the state scales, the implicit form's dynamics rows by
+max_j |∂r_i/∂ẋ_j|·(V scale)_j at the guess (``Implicit(scale=…)`` overrides; for explicit
+dynamics these scales are computed but unused), path and boundary rows by their largest finite
+bound (else
 their size at the guess), and the objective by its magnitude at the guess. Scales are fixed when
 the NLP is built; everything else numeric enters as bounds (:meth:`Transcription.bounds`).
 """
