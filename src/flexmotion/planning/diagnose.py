@@ -579,7 +579,8 @@ def plan_with_retries(planner, move, *, factors: Sequence[float] = RETRY_FACTORS
     mesh is solved again from the quintic of ``cross_check`` × the estimate (no
     verification, no refinement), and if that finds a t_f lower by more than
     ``CROSS_CHECK_RTOL`` the plan is redone warm-started from it
-    (``result.guess["cross_check"]`` says what was found). On the moves of
+    (``result.guess["cross_check"]`` says what was found), unless the default's plan
+    verifies and the redone one does not. On the moves of
     ``benchmarks/cold_start.py`` the default landed in a slower local minimum on one move of
     23 (0.35 %) at one version of the core and on another (16 %) at the next, both found by
     the shorter guess; it costs one cold solve of the initial mesh.
@@ -660,9 +661,14 @@ def _cross_check(planner, move, result, factor, report, progress, plan_options):
                f"t_f = {other.t_f_at_limits * 1e3:.4f} ms, below the default's "
                f"{found * 1e3:.4f} ms (another local minimum): planning from it")
         redone = planner.plan(move, guess=other.solution, progress=progress, **plan_options)
-        if redone.nlp_success:
+        # Never trade a verified plan for one that fails: on a mesh too coarse for the move
+        # the lower minimum can be an artefact (it then fails the verification).
+        if redone.nlp_success and (redone.success or not result.success):
             check["adopted"] = True
             result = redone
+        else:
+            report(f"cross-check: the plan from it {redone.failure_reason()}; keeping the "
+                   "default's")
     else:
         report(f"cross-check: the quintic of {factor:g} × the estimate gives t_f = "
                f"{other.t_f_at_limits * 1e3:.4f} ms ({other.status}); the default's "
