@@ -57,6 +57,17 @@ def run(label: str, *, refine: bool, formulation: str = "inverse", moves: bool =
           f"intervals / {first.n_points} points; refinement: {result.refinement}")
     print(f"{'IPOPT iterations':<28}" + ", ".join(str(h["iterations"])
                                                 for h in result.mesh_history))
+    if refine:
+        print("| mesh | intervals | points | IPOPT its | build s | solve s | t_f ms | "
+              "dynamics error | limit overshoot |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for k, h in enumerate(result.mesh_history):
+            error = "" if h["max_error"] is None else f"{h['max_error']:.2e}"
+            path = h.get("max_path_excess")
+            path = "" if path is None else f"{path:.2e}"
+            print(f"| {k} | {h['intervals']} | {h['points']} | {h['iterations']} | "
+                  f"{h['build_time_s']:.2f} | {h['solve_time_s']:.2f} | "
+                  f"{1e3 * h['t_f_s']:.4f} | {error} | {path} |")
     print(f"{'per-point function':<28}{point.n_instructions():8d} instructions")
     stats = _ipopt_stats(planner, first)
     for key in ("t_wall_nlp_hess_l", "t_wall_nlp_jac_g", "t_wall_nlp_g", "t_wall_total"):
@@ -84,7 +95,7 @@ def main(argv=None) -> int:
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     run("paper case, fixed 6 x 10 mesh", refine=False, moves=args.moves)
     if args.refine:
-        run("paper case, refined to 1e-6 (capped)", refine=True)
+        run("paper case, refined to 1e-6", refine=True, moves=args.moves)
     if args.implicit:
         run("paper case, 6 x 10, implicit dynamics r(q, v, D·V, τ)", refine=False,
             formulation="implicit")

@@ -57,6 +57,14 @@ REFINED_MAX_ITERATIONS = 300
 #: second): low degrees keep the per-interval KKT blocks small (measured on the paper's case:
 #: (4, 8) converged in fewer points than (3, 14)).
 REFINED_DEGREES = (4, 8)
+#: Safety factor on the error of intervals that miss the tolerance (see ``_refine``): on the
+#: paper case 10 converged in 4 refinements (467 points), 1 in 8 (405 points), 30 and 100 in 4.
+REFINE_MARGIN = 10.0
+#: IPOPT options of every planner solve (the user's ``solver.ipopt`` override them). MUMPS's
+#: default pivot tolerance (1e-6) misjudges the inertia of this KKT system: on the refined
+#: paper case (467 points) IPOPT then needed 39 factorisations and 229 back-solves in 20
+#: iterations, with 1e-3 22 and 66 in 21, for a 4 % larger factor.
+PLANNER_IPOPT = {"mumps_pivtol": 1e-3}
 #: Re-centrings of the free final-time box when t_f ends on its lower end (within RTOL).
 TIME_BOX_ROUNDS = 4
 TIME_BOX_RTOL = 1e-6
@@ -299,10 +307,11 @@ class Planner:
         iterations = options.max_iterations
         if mesh != start:
             iterations = min(iterations, REFINED_MAX_ITERATIONS)
+        ipopt = {**PLANNER_IPOPT, **dict(options.ipopt)}
         solver = ocp.Solver(problem, mesh, guess=guess, expand=self.expand,
                             tolerance=options.tolerance,
                             max_iterations=iterations,
-                            verbose=self._verbose, ipopt_options=dict(options.ipopt),
+                            verbose=self._verbose, ipopt_options=ipopt,
                             callback=self._on_iteration)
         self._solvers[mesh] = solver
         return solver, solver.build_time
@@ -542,7 +551,10 @@ class Planner:
                 return solution, "tolerance"
             if iteration == options.max_iterations:
                 break
-            mesh, _, _ = refinement.next_mesh(solution.mesh, driving, errors.decay, settings,
+            # Intervals over the tolerance are refined as if REFINE_MARGIN × worse, so that one
+            # step lands below it rather than just above (fewer re-solves, a few more points).
+            aimed = np.where(driving > options.tolerance, REFINE_MARGIN * driving, driving)
+            mesh, _, _ = refinement.next_mesh(solution.mesh, aimed, errors.decay, settings,
                                               jump=errors.jump, bracket=errors.bracket)
             if mesh.n_points > settings.max_points:
                 return solution, "point_budget"

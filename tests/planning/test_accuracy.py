@@ -1,0 +1,109 @@
+"""The robot's mesh error (planning/accuracy.py) and the planner's refinement driven by it.
+
+References: the forward simulation of the robot's equations of motion by ``solve_ivp`` (a
+second method for the between-node error), and the GPOPS-II estimate on the NLP's own
+integrator chain (which cannot see the equations of motion, only q̇ = v).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flexmotion.ocp import error as mesh_error
+from flexmotion.ocp.refine import estimate_solution_errors
+from flexmotion.planning import MeshOptions, Move, ObjectiveOptions, Planner
+from flexmotion.planning.accuracy import DynamicsError, driving_errors
+from flexmotion.planning.problem import PointToPoint
+from flexmotion.robots import reference_parameters
+
+Y0 = 0.1875 / math.sqrt(3)
+PAPER_MOVE = Move(start=(0.1875, Y0, 0.0), goal=(0.2175, Y0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    """The paper's case on its 6 × 10 mesh, not refined."""
+    params, limits = reference_parameters()
+    planner = Planner(params, limits, mesh=MeshOptions(refine=False))
+    return planner, planner.plan(PAPER_MOVE, verify=False)
+
+
+def test_the_dynamics_error_sees_what_the_integrator_chain_hides(coarse):
+    planner, result = coarse
+    solution = result.solution
+    errors = DynamicsError(planner.problem_builder)(PAPER_MOVE, planner.limits, solution,
+                                                    tolerance=1e-6)
+    names = [v.name for v in solution.problem.states]
+    flex_rates = [names.index(n) for n in ("m1d", "m2d", "m3d")]
+    # The NLP's own dynamics are v̇ = a (a a control): exact for polynomials, blind to M q̈.
+    chain = estimate_solution_errors(solution, tolerance=1e-6)
+    assert np.max(chain.collocation[:, flex_rates]) < 1e-10
+    ours = np.max(errors.collocation[:, flex_rates])
+    assert ours > 1e-4  # under-resolved on 6 × 10: the torque rate switches between nodes
+    # Second method: integrate M(q)·q̈ = rhs forward from each interval's start (solve_ivp).
+    implicit = PointToPoint(planner.robot, planner.limits, planner.objective,
+                            formulation="implicit").problem(PAPER_MOVE, duration=result.t_f)
+    simulated = mesh_error.estimate_errors(implicit, solution.mesh, solution.t, solution.x,
+                                           solution.u[:3], solution.p, tolerance=1e-6,
+                                           simulate=True).simulation
+    worst = np.max(errors.collocation, axis=1)
+    assert np.max(simulated, axis=1) == pytest.approx(worst, rel=0.5)
+
+
+def test_limit_overshoot_is_judged_on_its_own_tolerance(coarse):
+    planner, result = coarse
+    errors = DynamicsError(planner.problem_builder)(PAPER_MOVE, planner.limits, result.solution,
+                                                    tolerance=1e-6)
+    strict = driving_errors(errors, 1e-6, 1e-6)
+    loose = driving_errors(errors, 1e-6, 1e-2)
+    dynamics = np.max(errors.collocation, axis=1)
+    np.testing.assert_allclose(strict, np.maximum(dynamics, errors.path))
+    np.testing.assert_allclose(loose, np.maximum(dynamics, errors.path * 1e-4))
+    assert np.all(loose <= strict)
+
+
+@pytest.fixture(scope="module")
+def refined():
+    """The paper's case refined to 1e-4 (1e-6 takes ~15 s here: benchmarks/planner.py)."""
+    params, limits = reference_parameters()
+    planner = Planner(params, limits, mesh=MeshOptions(tolerance=1e-4, path_tolerance=1e-3))
+    return planner, planner.plan(PAPER_MOVE)
+
+
+def test_refinement_meets_the_dynamics_tolerance_on_the_paper_case(refined):
+    planner, result = refined
+    assert result.refinement == "tolerance"
+    assert result.mesh_history[0]["max_error"] > 1e-4 >= result.mesh_history[-1]["max_error"]
+    # Independent check of the final mesh: the forward simulation of the robot's equations of
+    # motion from each interval's start stays within a small multiple of the tolerance.
+    solution = result.solution
+    implicit = PointToPoint(planner.robot, planner.limits, planner.objective,
+                            formulation="implicit").problem(PAPER_MOVE, duration=result.t_f)
+    simulated = mesh_error.estimate_errors(implicit, solution.mesh, solution.t, solution.x,
+                                           solution.u[:3], solution.p, tolerance=1e-4,
+                                           simulate=True).simulation
+    assert np.max(simulated) < 3e-4
+    # Resolved between nodes, the plan holds its limits without backing any bound off.
+    assert result.verification.passed, result.verification.failures()
+    assert not result.backoff
+    excess = result.verification.max_violation
+    assert max(excess["dx"], excess["dy"]) < 1e-3  # the path tolerance of the refinement
+    # The torque rate is a bound at the nodes; τ's polynomial between them stays within 1 %.
+    assert excess["torque_rate"] < 1e-2
+
+
+def test_smoothing_costs_little_time_and_the_rigid_bound_stays_pure(refined, coarse):
+    planner, result = refined
+    params, limits = reference_parameters()
+    pure = Planner(params, limits, objective=ObjectiveOptions(smoothing=0.0),
+                   mesh=MeshOptions(refine=False)).plan(PAPER_MOVE, verify=False)
+    # The regularised optimum is slower than the pure one on the same mesh, by well under 1 %.
+    smoothed = coarse[1]
+    assert pure.t_f < smoothed.t_f < 1.01 * pure.t_f
+    assert abs(result.t_f - smoothed.t_f) < 0.005 * smoothed.t_f
+    rigid = planner.rigid_lower_bound(PAPER_MOVE)
+    assert rigid.objective.torque_rate_smoothing == 0.0
+    assert rigid.t_f < pure.t_f
