@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import ocp_cases as cases
 import pytest
 
 from flexmotion import ocp
+from flexmotion.errors import ConfigError
 from flexmotion.ocp.solve import initial_guess
 from flexmotion.ocp.transcription import transcribe
 
@@ -52,28 +55,50 @@ def _mayer(x0, xf, t0, tf, p):
     return tf**2 + (p[0] - 1) ** 2
 
 
-def _built(problem, mesh, derivatives="structured"):
-    return transcribe(problem, mesh, guess=initial_guess(problem, mesh), derivatives=derivatives)
+def _built(problem, mesh, state_derivatives="auto"):
+    guess = initial_guess(problem, mesh)
+    return transcribe(problem, mesh, guess=guess, state_derivatives=state_derivatives)
 
 
-def test_explicit_dynamics_carry_no_state_derivatives():
+# (implicit, state_derivatives) of the three NLP layouts
+FORMS = [(False, "eliminated"), (False, "lifted"), (True, "auto")]
+
+
+def _linear_rhs(x, u, t, p):
+    return ca.vertcat(x[1], p[0] * u[0] + 0.1 * ca.sin(u[0]) * t)
+
+
+def test_eliminated_state_derivatives_leave_the_radau_defects():
     # Radau defects with f at the points: w = (t0, tf, p, X at the nodes, U at the points),
-    # g = n_x defect rows + path rows per point (+ boundary rows); implicit adds V and r.
+    # g = n_x defect rows + path rows per point (+ boundary rows); lifting adds V and n_x rows.
     problem = _with_path_and_parameter(implicit=False)
-    tr = _built(problem, MESH)
+    tr = _built(problem, MESH, "eliminated")
     n_w = 2 + 1 + problem.n_x * MESH.n_nodes + problem.n_u * MESH.n_points
     assert tr.nlp["x"].numel() == n_w and tr.layout.size == n_w
     assert tr.nlp["g"].numel() == (problem.n_x + 1) * MESH.n_points
-    implicit = _built(_with_path_and_parameter(implicit=True), MESH)
-    assert implicit.nlp["x"].numel() == n_w + problem.n_x * MESH.n_points
-    assert implicit.nlp["g"].numel() == (2 * problem.n_x + 1) * MESH.n_points
+    for lifted in (_built(problem, MESH, "lifted"),
+                   _built(_with_path_and_parameter(implicit=True), MESH)):
+        assert lifted.nlp["x"].numel() == n_w + problem.n_x * MESH.n_points
+        assert lifted.nlp["g"].numel() == (2 * problem.n_x + 1) * MESH.n_points
+
+
+def test_auto_lifts_only_dynamics_nonlinear_in_the_states():
+    nonlinear = _with_path_and_parameter(implicit=False)  # sin(x0) in f
+    linear = dataclasses.replace(nonlinear, dynamics=ocp.Explicit(_linear_rhs))  # sin(u) only
+    assert _built(nonlinear, MESH).layout.lifted
+    assert not _built(linear, MESH).layout.lifted
+    assert _built(_with_path_and_parameter(implicit=True), MESH).layout.lifted
+    with pytest.raises(ConfigError, match="state_derivatives"):
+        _built(_with_path_and_parameter(implicit=True), MESH, "eliminated")
+    with pytest.raises(ConfigError, match="state_derivatives"):
+        _built(linear, MESH, "lift")
 
 
 def test_the_hessian_couples_only_variables_of_one_point():
     # Each nonlinear term depends on one point's X, U (and V) plus t0, tf, p; X·Dᵀ is linear.
     # The shared interval end node belongs to no point's nonlinear terms except its own.
-    for implicit in (False, True):
-        tr = _built(_with_path_and_parameter(implicit=implicit), MESH)
+    for implicit, form in FORMS:
+        tr = _built(_with_path_and_parameter(implicit=implicit), MESH, form)
         lay = tr.layout
         owner = np.full(lay.size, -1)  # collocation point of each entry; -1 = t0, tf, p
         for name in ("x", "v", "u"):
@@ -88,12 +113,12 @@ def test_the_hessian_couples_only_variables_of_one_point():
         assert not np.any(a == lay.n_points) and not np.any(b == lay.n_points)
 
 
-@pytest.mark.parametrize("implicit", [False, True])
-def test_structured_derivatives_equal_casadi_ad(implicit):
+@pytest.mark.parametrize(("implicit", "form"), FORMS)
+def test_structured_derivatives_equal_casadi_ad(implicit, form):
     # grad f, jac g and the Lagrangian Hessian (upper triangle) of the structured path against
     # CasADi's AD of the same NLP, at a random primal-dual point.
     problem = _with_path_and_parameter(implicit=implicit)
-    tr = _built(problem, MESH)
+    tr = _built(problem, MESH, form)
     w, f, g = tr.nlp["x"], tr.nlp["f"], tr.nlp["g"]
     lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", g.numel())
     ad = ca.Function(
@@ -117,13 +142,18 @@ def test_structured_derivatives_equal_casadi_ad(implicit):
     assert np.allclose(hess, hess_ad, rtol=1e-12, atol=1e-11)
 
 
-def test_explicit_and_implicit_forms_of_one_problem_give_one_solution():
-    # The same dynamics written ẋ = f and (1 + x²)(ẋ − f) = 0: same optimum, path multipliers
-    # and costates (the costates come from the collocation rows' multipliers in both layouts).
-    a = ocp.solve(_with_path_and_parameter(implicit=False), MESH, tolerance=1e-10, reuse=False)
-    b = ocp.solve(_with_path_and_parameter(implicit=True), MESH, tolerance=1e-10, reuse=False)
-    assert a.success and b.success
-    assert a.objective == pytest.approx(b.objective, rel=1e-9)
-    assert np.allclose(a.x, b.x, atol=1e-7) and np.allclose(a.p, b.p, atol=1e-7)
-    assert np.allclose(a.costates, b.costates, atol=1e-6)
-    assert np.allclose(a.path_multipliers, b.path_multipliers, atol=1e-6)
+def test_the_three_layouts_of_one_problem_give_one_solution():
+    # The same dynamics written ẋ = f (Radau defects, or V lifted) and (1 + x²)(ẋ − f) = 0:
+    # same optimum, path multipliers and costates (the costates come from the collocation
+    # rows' multipliers in every layout).
+    a, *others = (
+        ocp.solve(_with_path_and_parameter(implicit=implicit), MESH, tolerance=1e-10,
+                  reuse=False, state_derivatives=form)
+        for implicit, form in FORMS
+    )
+    for b in others:
+        assert a.success and b.success
+        assert a.objective == pytest.approx(b.objective, rel=1e-9)
+        assert np.allclose(a.x, b.x, atol=1e-7) and np.allclose(a.p, b.p, atol=1e-7)
+        assert np.allclose(a.costates, b.costates, atol=1e-6)
+        assert np.allclose(a.path_multipliers, b.path_multipliers, atol=1e-6)

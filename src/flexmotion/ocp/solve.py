@@ -314,6 +314,10 @@ class Solver:
     ipopt_options : mapping, optional
         Passed through to IPOPT unchanged (``{"mu_strategy": "adaptive"}``); wins over the
         options above. Options IPOPT rejects raise ConfigError when the Solver is built.
+    state_derivatives : {"auto", "lifted", "eliminated"}
+        Whether the state derivatives are NLP variables (see
+        :func:`flexmotion.ocp.transcription.transcribe`): "auto" lifts them for implicit
+        dynamics and explicit dynamics nonlinear in the states, else writes the Radau defects.
     """
 
     def __init__(
@@ -332,6 +336,7 @@ class Solver:
         callback: Callable | None = None,
         max_wall_time: float | None = None,
         ipopt_options: Mapping | None = None,
+        state_derivatives: Literal["auto", "lifted", "eliminated"] = "auto",
     ):
         if max_wall_time is not None and (
             isinstance(max_wall_time, bool)
@@ -371,6 +376,7 @@ class Solver:
             expand=expand,
             threads=threads,
             objective_scale=objective_scale,
+            state_derivatives=state_derivatives,
         )
         ipopt = {
             "print_level": 5 if verbose else 0,
@@ -551,6 +557,7 @@ def solve(
     max_wall_time: float | None = None,
     ipopt_options: Mapping | None = None,
     reuse: bool = True,
+    state_derivatives: Literal["auto", "lifted", "eliminated"] = "auto",
 ) -> Solution:
     """Transcribe, build and solve in one call (see :class:`Solver` for the options).
 
@@ -571,6 +578,7 @@ def solve(
         callback,
         max_wall_time,
         tuple(sorted((str(k), repr(v)) for k, v in dict(ipopt_options or {}).items())),
+        state_derivatives,
     )
     solver = _CACHE.get(key) if reuse else None
     if solver is None:
@@ -588,6 +596,7 @@ def solve(
             callback=callback,
             max_wall_time=max_wall_time,
             ipopt_options=ipopt_options,
+            state_derivatives=state_derivatives,
         )
         if reuse:
             _CACHE[key] = solver

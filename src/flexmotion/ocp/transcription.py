@@ -24,10 +24,16 @@ and for both
 
 with ω the mesh quadrature weights on [0, 1]. Either way every nonlinear term depends on the
 variables of one point only (plus t0, tf, p): f is evaluated per point, and X·Dᵀ is linear.
-V is needed only for the implicit form, which would otherwise chain ∂r/∂ẋ through D (coupling
-all points of an interval in the Hessian); for explicit dynamics it would only double the
-variables and the KKT system. Sharing the interval end node makes the state continuous
-without extra constraints.
+V is needed for the implicit form, which would otherwise chain ∂r/∂ẋ through D (coupling
+all points of an interval in the Hessian). For explicit dynamics it doubles the variables and
+the KKT system, but keeps the state nonlinearity of f apart from the bilinear (tf − t0)·V
+term ("lifting", Albersmeyer & Diehl, SIAM J. Optim. 20, 2010): on a pendulum swing-up
+(f ∝ sin θ) IPOPT needed 33 iterations lifted against 127 with the Radau defects, while on
+problems whose f is linear in the states the Radau defects took as many or fewer iterations at
+half the size. So ``state_derivatives="auto"`` (default) lifts V for implicit dynamics and for
+explicit f with a nonzero second derivative in the states, and writes the Radau defects
+otherwise ("lifted" / "eliminated" force either for explicit dynamics). Sharing the interval
+end node makes the state continuous without extra constraints.
 
 All nonlinear terms come from one per-point SX Function mapped over the collocation points
 with ``Function.map``. With ``derivatives="structured"`` (default) its Jacobian and the
@@ -60,9 +66,10 @@ from flexmotion.ocp import collocation
 from flexmotion.ocp.mesh import Mesh
 from flexmotion.ocp.problem import Explicit, Problem, _as_list
 
-__all__ = ["DERIVATIVES", "Layout", "Scales", "Transcription", "transcribe"]
+__all__ = ["DERIVATIVES", "STATE_DERIVATIVES", "Layout", "Scales", "Transcription", "transcribe"]
 
 DERIVATIVES = ("structured", "casadi")
+STATE_DERIVATIVES = ("auto", "lifted", "eliminated")
 TINY_SCALE = 1e-12  # Magnitudes below this are treated as zero when choosing a scale.
 # Options of the per-point derivative Functions. ("cse": True removes 13 % of the Hessian's
 # instructions on the benchmark mechanism but costs 0.57 s CPU of build for no measurable
@@ -76,7 +83,8 @@ class Layout:
 
     w = [t0, tf, p (n_p), vec(X) (n_x·n_nodes), vec(V) (n_x·n_points), vec(U) (n_u·n_points)],
     column-major, so each node's values are contiguous. V is present only when ``lifted``
-    (implicit dynamics); otherwise it has no entries, :meth:`pack` ignores the ``v`` it is
+    (implicit dynamics, or explicit dynamics nonlinear in the states; see
+    :func:`transcribe`); otherwise it has no entries, :meth:`pack` ignores the ``v`` it is
     given and :meth:`unpack` returns V with 0 columns.
     """
 
@@ -218,6 +226,7 @@ def _rows(value, rows: int) -> np.ndarray:
 class _UserFunctions:
     point: ca.Function  # (x, v, u, t, p) -> (dyn, path, lag), unscaled
     rhs: ca.Function | None  # (x, u, t, p) -> f for explicit dynamics, else None
+    nonlinear_in_states: bool  # explicit f with a structurally nonzero ∂²f/∂x²
     dyn_jacobian: ca.Function  # (x, v, u, t, p) -> ∂dyn/∂v
     boundary: ca.Function  # (x0, xf, t0, tf, p) -> (b, mayer)
     path_rows: list
@@ -229,13 +238,14 @@ def _user_functions(problem: Problem) -> _UserFunctions:
     nx = problem.n_x
     x, v = ca.SX.sym("x", nx), ca.SX.sym("v", nx)
     u, t, p = ca.SX.sym("u", problem.n_u), ca.SX.sym("t"), ca.SX.sym("p", problem.n_p)
-    rhs = None
+    rhs, nonlinear = None, False
     if isinstance(problem.dynamics, Explicit):
         f = _column(problem.dynamics.function(x, u, t, p), "dynamics")
         if f.numel() != nx:
             raise ConfigError(f"`dynamics` must return {nx} rows (one per state), got {f.shape}")
         dyn = v - f
         rhs = ca.Function("rhs", [x, u, t, p], [f])
+        nonlinear = ca.jacobian(ca.jacobian(f, x), x).nnz() > 0
     else:
         dyn = _column(problem.dynamics.residual(x, v, u, t, p), "dynamics (implicit residual)")
         if dyn.numel() != nx:
@@ -269,6 +279,7 @@ def _user_functions(problem: Problem) -> _UserFunctions:
     return _UserFunctions(
         point=ca.Function("point", args, [dyn, ca.vertcat(*path) if path else ca.SX(0, 1), lag]),
         rhs=rhs,
+        nonlinear_in_states=nonlinear,
         dyn_jacobian=ca.Function("dyn_v", args, [ca.jacobian(dyn, v)]),
         boundary=ca.Function(
             "boundary",
@@ -345,7 +356,7 @@ class Transcription:
 
     @property
     def n_dynamics_rows(self) -> int:
-        """Dynamics rows per point: n_x for implicit dynamics (V lifted), else 0."""
+        """Dynamics rows per point: n_x when V is lifted, else 0."""
         return self.layout.n_x if self.layout.lifted else 0
 
     @property
@@ -406,6 +417,7 @@ def transcribe(
     expand: bool = True,
     threads: int = 1,
     objective_scale: float | None = None,
+    state_derivatives: Literal["auto", "lifted", "eliminated"] = "auto",
 ) -> Transcription:
     """Build the NLP of ``problem`` on ``mesh``.
 
@@ -425,6 +437,10 @@ def transcribe(
         Evaluate the mapped per-point functions on this many threads (1 = serially).
     objective_scale : float, optional
         Divide the objective by this instead of its magnitude at the guess.
+    state_derivatives : {"auto", "lifted", "eliminated"}
+        Whether the state derivatives V are NLP variables. "auto": for implicit dynamics and
+        for explicit dynamics nonlinear in the states; "lifted" / "eliminated" force it for
+        explicit dynamics (implicit dynamics are always lifted).
 
     Returns
     -------
@@ -438,9 +454,22 @@ def transcribe(
         raise ConfigError(f"`threads` must be an integer ≥ 1, got {threads!r}")
     if derivatives not in DERIVATIVES:
         raise ConfigError(f"`derivatives` must be one of {DERIVATIVES}, got {derivatives!r}")
+    if state_derivatives not in STATE_DERIVATIVES:
+        raise ConfigError(
+            f"`state_derivatives` must be one of {STATE_DERIVATIVES}, got {state_derivatives!r}"
+        )
     user = _user_functions(problem)
+    if user.rhs is None and state_derivatives == "eliminated":
+        raise ConfigError(
+            "`state_derivatives`='eliminated' needs Explicit dynamics: an implicit residual "
+            "r(x, ẋ, …) = 0 is transcribed with ẋ lifted (use 'auto' or 'lifted')"
+        )
     n_pts, nx, nu, npar = mesh.n_points, problem.n_x, problem.n_u, problem.n_p
-    lifted = user.rhs is None  # V only for implicit dynamics
+    lifted = (
+        user.rhs is None
+        or state_derivatives == "lifted"
+        or (state_derivatives == "auto" and user.nonlinear_in_states)
+    )
     layout = Layout(nx, nu, npar, mesh.n_nodes, n_pts, lifted)
     s_pts = mesh.nodes[:-1]
     frac = np.asarray(mesh.fractions)[mesh.point_interval]
@@ -493,7 +522,7 @@ def transcribe(
     if lifted:
         z = ca.vertcat(zx, zv, zu, zt0, ztf, zp)
         rows = [-(tf - t0) * kst[2] * _scaled(1.0 / sx, v), _scaled(1.0 / sdyn, dyn)]
-    else:  # the Radau defect with f at the point (dyn, path and lag do not depend on v)
+    else:  # the Radau defect with f at the point (path and lag do not depend on v)
         z = ca.vertcat(zx, zu, zt0, ztf, zp)
         rows = [-(tf - t0) * kst[2] * _scaled(1.0 / sx, user.rhs(x, u, t, p))]
     phi = ca.vertcat(*rows, _scaled(1.0 / spath, path))
