@@ -216,6 +216,12 @@ def main(argv=None) -> int:
             if not v.pose_error < POSE_ERROR_TARGET:
                 where.append(f"pose error {v.pose_error:.2g} m")
             print(f"{'':27}verification: {', '.join(where)}; back-off {result.backoff}")
+        check = result.guess.get("cross_check")
+        if check:
+            print(f"{'':27}cross-check x{check['factor']:g}: {check['iterations']} it, "
+                  f"{1e3 * check['t_f_s']:.3f} ms ({check['status']}) against the default's "
+                  f"{1e3 * check['default_t_f_s']:.3f} ms; "
+                  + ("adopted" if check["adopted"] else "default kept"))
         excess = _other_guesses(planner, move, result, factors) if factors else math.nan
         totals.append((first, total, result.nlp_success, wall, excess))
     if totals:

@@ -661,8 +661,8 @@ def _cross_check(planner, move, result, factor, report, progress, plan_options):
                f"t_f = {other.t_f_at_limits * 1e3:.4f} ms, below the default's "
                f"{found * 1e3:.4f} ms (another local minimum): planning from it")
         redone = planner.plan(move, guess=other.solution, progress=progress, **plan_options)
-        # Never trade a verified plan for one that fails: on a mesh too coarse for the move
-        # the lower minimum can be an artefact (it then fails the verification).
+        # Never trade a verified plan for one that fails: a lower minimum of the initial mesh
+        # is not necessarily one that holds its limits between nodes.
         if redone.nlp_success and (redone.success or not result.success):
             check["adopted"] = True
             result = redone
