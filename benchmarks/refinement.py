@@ -9,10 +9,12 @@ error estimate meets the tolerance or the point cap is passed. Time is the wall 
 NLP builds and solves (the adaptive loop's total; the uniform mesh's single solve).
 
 The bang-bang study prints every refinement iteration of the double integrator (v0 = 0.5, so
-the switch falls at an irrational fraction of the horizon) and the two-mass-spring from the
-peer table's 10 x 6 mesh and the paper's 6 x 10, with switch location on and off: points,
-IPOPT iterations, time, |t_f - t_f*| and the largest switch-time error against references
-computed without collocation (closed form; matrix-exponential shooting, tests/ocp/references).
+the switch falls at an irrational fraction of the horizon), the two-mass-spring and a
+(nonlinear) pendulum swing-up from the peer table's 10 x 6 mesh and the paper's 6 x 10, with
+switch location on and off: points, IPOPT iterations, time, |t_f - t_f*| and the largest
+switch-time error against references computed without collocation (closed form;
+matrix-exponential shooting, tests/ocp/references; ODE shooting, tests/ocp/
+test_refine_switches).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from flexmotion.ocp.refine import Refinement, estimate_solution_errors, solve_ad
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "ocp"))
 from references import spring_mass_reference  # noqa: E402  (shooting, no collocation)
+from test_refine_switches import pendulum, pendulum_shooting  # noqa: E402  (shooting too)
 
 TOLERANCE = 1e-6  # the paper's mesh accuracy
 BANG_BANG_TOLERANCE = 1e-7  # the mesh tolerance of the peer table's refined rows
@@ -71,6 +74,12 @@ def double_integrator_reference(v0: float) -> tuple[float, tuple[float, ...]]:
 def spring_mass_switches() -> tuple[float, tuple[float, ...]]:
     reference = spring_mass_reference(1.0)
     return reference.final_time, tuple(reference.switching_times)
+
+
+def pendulum_switches() -> tuple[float, tuple[float, ...]]:
+    """Swing-up theta'' = -sin(theta) + u, |u| <= 0.5: SLSQP over the two switch times."""
+    t1, t2, final_time = pendulum_shooting()
+    return float(final_time), (float(t1), float(t2))
 
 
 def spring_mass() -> ocp.Problem:
@@ -167,6 +176,7 @@ def bang_bang_study(starts=((10, 6), (6, 10))) -> None:
             double_integrator_reference(DI_INITIAL_SPEED),
         ),
         ("two-mass-spring", spring_mass, spring_mass_switches()),
+        ("pendulum swing-up", pendulum, pendulum_switches()),
     ]
     header = (
         f"{'iter':>4} {'intervals':>9} {'points':>6} {'IPOPT it':>8} {'time/s':>7} "

@@ -78,7 +78,7 @@ def test_spring_mass_final_time_and_switches_match_the_shooting_reference(spring
     solution, reference = spring_mass_refined, spring_mass_reference(1.0)
     assert solution.refinement.reason == "tolerance"
     assert abs(solution.final_time - reference.final_time) < FINAL_TIME_TOL
-    located = np.array(solution.refinement.final.switches)
+    located = np.array([switch.time for switch in solution.switches])
     assert located.shape == (3,)
     assert np.max(np.abs(located - reference.switching_times)) < SWITCH_TOL
     # The test's own reading of the switches (impulse-equivalent over the whole stretch).
@@ -90,7 +90,7 @@ def test_spring_mass_switches_sit_on_breakpoints_with_clean_arcs(spring_mass_ref
     solution = spring_mass_refined
     span = solution.final_time - solution.initial_time
     breaks = solution.initial_time + span * solution.mesh.breakpoints
-    switches = np.array(solution.refinement.final.switches)
+    switches = np.array([switch.time for switch in solution.switches])
     assert np.all(np.min(np.abs(switches[:, None] - breaks[None, :]), axis=1) < SWITCH_TOL)
     # The control is smooth on every interval: at one bound, between the switches.
     inside = np.linspace(0.0, 1.0, 2001)[1:-1] * span + solution.initial_time
@@ -105,7 +105,7 @@ def test_spring_mass_switch_times_steer_the_exact_system_to_rest(spring_mass_ref
     solution = spring_mass_refined
     located = BangBangReference(
         final_time=solution.final_time,
-        switching_times=solution.refinement.final.switches,
+        switching_times=tuple(switch.time for switch in solution.switches),
         first_control=1.0,
     )
     final = spring_mass_state(located, solution.final_time)
@@ -136,8 +136,7 @@ def pendulum() -> ocp.Problem:
     )
 
 
-@pytest.fixture(scope="module")
-def pendulum_reference() -> np.ndarray:
+def pendulum_shooting() -> np.ndarray:
     """(t1, t2, t_f) by shooting: minimise t_f over the switch times of -, +, - subject to
     reaching the top at rest, each arc integrated by DOP853 at 1e-12 (no collocation)."""
 
@@ -162,18 +161,25 @@ def pendulum_reference() -> np.ndarray:
         method="SLSQP",
         options={"ftol": 1e-14, "maxiter": 200},
     )
-    assert result.success and np.max(np.abs(final_state(result.x))) < 1e-10
+    if not result.success or np.max(np.abs(final_state(result.x))) > 1e-10:
+        raise RuntimeError(f"pendulum shooting did not converge: {result.message}")
     return result.x
+
+
+@pytest.fixture(scope="module")
+def pendulum_reference() -> np.ndarray:
+    return pendulum_shooting()
 
 
 def test_pendulum_swing_up_matches_the_shooting_optimum(pendulum_reference):
     # Nonlinear: the NLP's solutions are bang-bang at the points, so a switch next to coarse
     # points stays on a misplaced breakpoint (without grading this run stopped 2e-2 s off
     # the first switch and 4e-4 s off in t_f, reporting convergence).
-    solution = solve_adaptive(pendulum(), ocp.Mesh.uniform(intervals=10, degree=6))
+    refinement = Refinement(max_iterations=25)
+    solution = solve_adaptive(pendulum(), ocp.Mesh.uniform(10, 6), refinement=refinement)
     assert solution.refinement.reason == "tolerance"
     assert abs(solution.final_time - pendulum_reference[2]) < FINAL_TIME_TOL
-    located = np.array(solution.refinement.final.switches)
+    located = np.array([switch.time for switch in solution.switches])
     # t_f is flat in the switch times (0.9 s/s^2): 1e-6 in t_f pins them to ~1e-3 s only.
     assert np.max(np.abs(located - pendulum_reference[:2])) < 1e-3
 
@@ -186,7 +192,7 @@ def test_double_integrator_final_time_and_switch_match_the_closed_form(v0, start
     solution = solve_adaptive(double_integrator(v0), ocp.Mesh.uniform(*start))
     assert solution.refinement.reason == "tolerance"
     assert abs(solution.final_time - final_time) < DOUBLE_INTEGRATOR_TOL
-    (located,) = solution.refinement.final.switches
+    (located,) = [switch.time for switch in solution.switches]
     assert abs(located - switch) < DOUBLE_INTEGRATOR_TOL
 
 

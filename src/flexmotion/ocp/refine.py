@@ -154,8 +154,9 @@ def next_mesh(
         Bang-bang switches of the solution (:func:`~flexmotion.ocp.switches.locate_switches`).
         Each one farther than ``options.switch_settle`` of the horizon from a breakpoint gets
         one (:func:`~flexmotion.ocp.switches.place_switches`: the nearer end of its interval
-        moved onto it, or the interval split there), and the intervals that changes are left
-        out of the ph rule this time: their error comes from the misplaced switch.
+        moved onto it, or the interval split there); if it is farther than
+        ``options.switch_resolution``, the intervals that changes are left out of the ph rule
+        this time: their error comes from the misplaced switch.
     graded : set of float, optional
         If given, the breakpoints switch placement puts in (on a switch, or grading towards
         one) are added to it, so a caller can take them out again once the switches have
@@ -183,8 +184,12 @@ def next_mesh(
     moving = np.zeros(0)
     if switches:
         unsettled = ~_settled(mesh, switches, options, grade=grade)
-        moving = np.array([s.position for s in switches])[unsettled]
-        errors = np.where(switch_intervals(mesh, moving), 0.0, errors)
+        positions = np.array([s.position for s in switches])
+        moving = positions[unsettled]
+        # Only a switch that moves by more than the resolution makes its intervals' error
+        # meaningless; smaller moves must not stop those intervals from being refined.
+        far = unsettled & (switch_offsets(mesh, switches) > options.switch_resolution)
+        errors = np.where(switch_intervals(mesh, positions[far]), 0.0, errors)
     breakpoints = [0.0]
     degrees: list[int] = []
     raised = split = 0
@@ -245,10 +250,14 @@ class RefinedSolution(Solution):
         Every mesh solved, its error and cost, and why refinement stopped.
     errors : MeshErrors
         The error estimates of this solution on its mesh (None if its NLP failed).
+    switches : tuple of Switch
+        Its bang-bang switches (:func:`~flexmotion.ocp.switches.locate_switches`), in time
+        order; ``switches[i].time`` is the impulse-equivalent switching time.
     """
 
     refinement: RefinementHistory | None = None
     errors: MeshErrors | None = None
+    switches: tuple[Switch, ...] = ()
 
 
 def estimate_solution_errors(
@@ -321,6 +330,35 @@ def _stalled(
     return stalled
 
 
+def _moves(row: MeshIteration) -> np.ndarray:
+    """Signed distance of each switch from its nearest breakpoint (fraction of the horizon)."""
+    b = row.mesh.breakpoints
+    span = row.final_time - row.initial_time
+    s = (np.asarray(row.switches, dtype=float) - row.initial_time) / span
+    return s - b[np.argmin(np.abs(s[:, None] - b[None, :]), axis=1)] if s.size else s
+
+
+def _noise_limited(before: MeshIteration, after: MeshIteration) -> bool:
+    """Whether only switch breakpoints moved between two solves and the switches went back.
+
+    A switch that is still converging keeps moving the same way, if slowly (a pendulum's
+    by ~0.6 per solve); one that turns back without having halved its move is where IPOPT's
+    tolerance, not the mesh, decides (two states in turn on the two-mass-spring at 1e-7).
+    """
+    same = after.mesh.degrees == before.mesh.degrees
+    same &= len(after.switches) == len(before.switches) > 0
+    if not same or after.switch_offset <= STALL_RATIO * before.switch_offset:
+        return False
+    now, then = _moves(after), _moves(before)
+    worst = int(np.argmax(np.abs(now)))
+    return bool(np.sign(now[worst]) != np.sign(then[worst]))
+
+
+def _located(row: MeshIteration, problem: Problem, solution: Solution) -> tuple[Switch, ...]:
+    """The switches of a solution from the history (located again, cheaply)."""
+    return locate_switches(problem, row.mesh, solution.t, solution.u)
+
+
 def _near(values: np.ndarray, others) -> np.ndarray:
     """Which ``values`` lie within ``BREAKPOINT_ATOL`` of one of ``others``."""
     others = np.asarray(list(others), dtype=float)
@@ -340,7 +378,10 @@ def _without(mesh: Mesh, remove: np.ndarray) -> Mesh:
 
 def _attach(solution: Solution, history: RefinementHistory, errors: MeshErrors | None):
     values = {f.name: getattr(solution, f.name) for f in fields(Solution)}
-    return RefinedSolution(**values, refinement=history, errors=errors)
+    switches = ()
+    if errors is not None:  # a converged NLP
+        switches = locate_switches(solution.problem, solution.mesh, solution.t, solution.u)
+    return RefinedSolution(**values, refinement=history, errors=errors, switches=switches)
 
 
 def solve_adaptive(
@@ -458,6 +499,8 @@ def solve_adaptive(
             errors=driving,
             simulation_error=float(sim),
             final_time=solution.final_time,
+            objective=solution.objective,
+            initial_time=solution.initial_time,
             switches=tuple(s.time for s in switches),
             switch_offset=float(np.max(offsets)) if offsets.size else math.nan,
         )
@@ -469,6 +512,7 @@ def solve_adaptive(
     previous: tuple[Mesh, np.ndarray] | None = None
     graded: set[float] = set()  # breakpoints switch placement put in (on and towards switches)
     polish: tuple | None = None  # (best, rows, message) when the graded switches settled
+    run: list[tuple[MeshIteration, tuple]] = []  # the solves since the mesh last changed
     reason, message = "iteration_limit", ""
     for iteration in range(options.max_iterations + 1):
         solution, errors, driving, switches, row = attempt(current, start_guess, iteration)
@@ -485,10 +529,33 @@ def solve_adaptive(
         best = (solution, errors)
         offset = row.switch_offset
         grading = polish is None
-        settled = not options.switches or bool(
-            np.all(_settled(current, switches, options, grade=grading))
-        )
+        if not grading and offset > options.switch_resolution:
+            # Without the grading the NLP moved a switch by more than the resolution, to a
+            # point next to coarse ones (where it would stick): keep the graded solution.
+            reason = "switch_moved"
+            message = (
+                f"a switch moved {offset:.1e} of the horizon (> switch_resolution "
+                f"{options.switch_resolution:.0e})"
+            )
+            break
+        if grading:
+            settled = not options.switches or bool(np.all(_settled(current, switches, options)))
+        else:  # the polish keeps the switch breakpoints where the grading found them
+            settled = True
         met = np.max(driving) <= options.tolerance
+        floor = False
+        if run and run[-1][0].mesh.degrees != current.degrees:
+            run = []
+        run.append((row, best))
+        if met and not settled and len(rows) > 1 and _noise_limited(rows[-2], row):
+            # Re-solved on the same mesh but for moved switch breakpoints, and the switches
+            # turned back: IPOPT's tolerance, not the mesh, decides where they go (t_f is
+            # flat in a switch time). Moving on would be a random walk; of the solves on this
+            # mesh (each meets the tolerance) keep the one with the least objective.
+            settled = floor = True
+            row, best = min(run, key=lambda item: item[0].objective)
+            solution, current, switches = best[0], row.mesh, _located(row, problem, best[0])
+            driving = row.errors
         if met and settled:
             reason = "tolerance"
             message = (
@@ -496,9 +563,15 @@ def solve_adaptive(
                 f"{current.n_intervals} intervals, {current.n_points} points"
             )
             if switches and options.switches:
+                offset = row.switch_offset
                 message += (
                     f"; {len(switches)} switches on breakpoints (within {offset:.1e} "
                     f"<= {options.switch_settle:.0e} of the horizon)"
+                    if not floor
+                    else f"; {len(switches)} switches {offset:.1e} of the horizon from their "
+                    f"breakpoints, which moving did not reduce (the NLP's noise floor: t_f is "
+                    f"flat in a switch time; kept the least objective of {len(run)} solves on "
+                    "this mesh)"
                 )
                 # Every breakpoint switch placement put in, but those on the switches now.
                 remove = _near(current.breakpoints, graded)
@@ -538,9 +611,8 @@ def solve_adaptive(
             jump=errors.jump,
             bracket=errors.bracket,
             previous=previous,
-            switches=switches if options.switches else None,
+            switches=switches if options.switches and grading else None,
             graded=graded,
-            grade=grading,
         )
         previous = (current, driving)
         if refined.n_points > options.max_points:

@@ -74,14 +74,14 @@ class Refinement:
         breakpoint; refinement does not stop for the tolerance before all have. Default
         ``SWITCH_TOLERANCE_RATIO * tolerance``.
     switch_resolution : float
-        The points next to a switch may own stretches of at most this (fraction of the
-        horizon, or ``switch_tolerance`` if larger); coarser neighbours are split
-        geometrically towards the switch. The NLP's solutions are bang-bang *at the points*,
-        so it moves a switch by whole stretches: next to coarse ones a misplaced breakpoint
-        can look settled (a swing-up pendulum stopped 2e-2 s off its switch, 4e-4 s off in
-        t_f). Finer is not better: next to a switch the control's bound multipliers vanish,
-        and IPOPT leaves points of tiny stretch off their bounds (on the two-mass-spring
-        1e-4 cost 7e-7 in t_f, 1e-3 cost 5e-9 .. 3e-7).
+        While switches are located, the points next to one may own stretches of at most
+        this (fraction of the horizon, or ``switch_tolerance`` if larger); coarser
+        neighbours are split geometrically towards it. The NLP's solutions are bang-bang *at
+        the points*, so it moves a switch by whole stretches: next to coarse ones a
+        misplaced breakpoint can look settled (a pendulum swing-up stopped 2e-2 s off its
+        switch and 4e-4 s off in t_f; with 1e-3 still up to 5e-6 s at tolerance 1e-7). The
+        grading is taken out again once the switches have settled (its tiny stretches let
+        IPOPT leave points off their bounds, ~1e-7 in t_f).
     """
 
     tolerance: float = 1e-6
@@ -96,7 +96,7 @@ class Refinement:
     clip_controls: bool = False
     switches: bool = True
     switch_tolerance: float | None = None
-    switch_resolution: float = 1e-3
+    switch_resolution: float = 1e-4
 
     @property
     def switch_settle(self) -> float:
@@ -169,8 +169,8 @@ class MeshIteration:
         The driving error estimate per interval.
     simulation_error : float
         Largest forward-simulation error (``nan`` if not computed).
-    final_time : float
-        ``t_f`` of this solve.
+    final_time, objective, initial_time : float
+        ``t_f``, the objective and ``t_0`` of this solve.
     switches : tuple of float
         Bang-bang switching times located in this solution (empty when none); recorded also
         with ``Refinement(switches=False)``, which does not act on them.
@@ -188,6 +188,8 @@ class MeshIteration:
     errors: np.ndarray = field(repr=False)
     simulation_error: float = float("nan")
     final_time: float = float("nan")
+    objective: float = float("nan")
+    initial_time: float = 0.0
     switches: tuple[float, ...] = ()
     switch_offset: float = float("nan")
 

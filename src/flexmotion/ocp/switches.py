@@ -80,6 +80,7 @@ MIN_ARC_POINTS = 2  # an arc needs this many points at its bound (one point may 
 SNAP_FRACTION = 0.25  # a breakpoint this close (of the interval) to a switch is moved onto it
 GRADING_RATIO = 0.1  # each grading interval next to a switch is this much narrower
 BREAKPOINT_ATOL = 1e-12  # positions this close are one breakpoint (meshes store fractions)
+MIN_GRADING_WIDTH = 1e3 * BREAKPOINT_ATOL  # no grading interval narrower than this
 
 
 @dataclass(frozen=True)
@@ -321,11 +322,20 @@ def place_switches(
         if resolution is None:
             continue
         m = b.index(s)
-        while m > 0 and _end_stretches(b, d, m)[0] > resolution:  # grade to the left
+        # Grade to the left, then to the right (never below what a Mesh can hold apart).
+        while (
+            m > 0
+            and _end_stretches(b, d, m)[0] > resolution
+            and ratio * (s - b[m - 1]) > MIN_GRADING_WIDTH
+        ):
             b.insert(m, s - ratio * (s - b[m - 1]))
             d.insert(m, degree)
             m += 1
-        while m < len(d) and _end_stretches(b, d, m)[1] > resolution:  # and to the right
+        while (
+            m < len(d)
+            and _end_stretches(b, d, m)[1] > resolution
+            and ratio * (b[m + 1] - s) > MIN_GRADING_WIDTH
+        ):
             b.insert(m + 1, s + ratio * (b[m + 1] - s))
             d.insert(m + 1, d[m])
             d[m] = degree
