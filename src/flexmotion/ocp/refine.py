@@ -579,7 +579,7 @@ def solve_adaptive(
                 remove[[0, -1, *on]] = False
                 if grading and remove.any() and iteration < options.max_iterations:
                     # Polish: the grading found the switches; without it the arcs are clean.
-                    polish = (best, len(rows), message)
+                    polish = (best, len(rows), message, row.iteration)
                     current, start_guess = _without(current, remove), solution
                     continue
                 if not grading:
@@ -624,9 +624,14 @@ def solve_adaptive(
             )
             break
         current, start_guess = refined, solution
-    if polish is not None and reason != "tolerance":
+    if polish is not None and reason == "tolerance" and best[0].objective > polish[0][0].objective:
+        # What is left after the grading and after the polish both makes the objective worse
+        # (a smeared or a stuck switch), and both solutions meet the tolerance: keep the lower.
+        best = polish[0]
+        message += f"; the graded solution (iteration {polish[3]}) has the lower objective"
+    elif polish is not None and reason != "tolerance":
         # The polish did not finish: return the graded solution, which met the tolerance.
-        best, kept, settled_message = polish
+        best, kept, settled_message, _ = polish
         message = (
             f"{settled_message}; a polish without the grading intervals stopped "
             f"({reason}: {message}) and was dropped"
