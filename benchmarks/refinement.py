@@ -210,6 +210,14 @@ def bang_bang_study(starts=((10, 6), (6, 10))) -> None:
                         f"{abs(row.final_time - final_time):>10.2e} {error:>10.2e} "
                         f"{row.switch_offset:>9.2e}"
                     )
+                located = np.array([switch.time for switch in solution.switches])
+                error = math.nan
+                if located.size == len(switching):
+                    error = float(np.max(np.abs(located - switching)))
+                print(
+                    f"returned: {solution.mesh.n_points} points, |tf - tf*| = "
+                    f"{abs(solution.final_time - final_time):.2e}, switch error {error:.2e}"
+                )
 
 
 def main(argv=None) -> int:
