@@ -152,8 +152,10 @@ def next_mesh(
         p-refinement has stalled there, whatever the decay fit says.
     switches : sequence of Switch, optional
         Bang-bang switches of the solution (:func:`~flexmotion.ocp.switches.locate_switches`).
-        Each one farther than ``options.switch_settle`` of the horizon from a breakpoint gets
-        one (:func:`~flexmotion.ocp.switches.place_switches`: the nearer end of its interval
+        Each one that has not settled (farther than ``options.switch_settle`` of the horizon
+        from a breakpoint or, with ``grade``, next to points owning more than
+        ``options.switch_resolution``) gets one and the grading towards it
+        (:func:`~flexmotion.ocp.switches.place_switches`: the nearer end of its interval
         moved onto it, or the interval split there); if it is farther than
         ``options.switch_resolution``, the intervals that changes are left out of the ph rule
         this time: their error comes from the misplaced switch.
