@@ -513,7 +513,7 @@ def solve_adaptive(
     current, start_guess = mesh, guess
     previous: tuple[Mesh, np.ndarray] | None = None
     graded: set[float] = set()  # breakpoints switch placement put in (on and towards switches)
-    polish: tuple | None = None  # (best, rows, message) when the graded switches settled
+    polish: tuple | None = None  # (best, rows kept, message, iteration) once switches settle
     run: list[tuple[MeshIteration, tuple]] = []  # the solves since the mesh last changed
     reason, message = "iteration_limit", ""
     for iteration in range(options.max_iterations + 1):
