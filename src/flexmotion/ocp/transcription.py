@@ -1,39 +1,29 @@
 """Multi-interval LGR transcription of a :class:`Problem` on a :class:`Mesh` into an NLP.
 
 The decision vector (see :class:`Layout`) holds, each divided by its scale, the initial and
-final times, the static parameters, the states X at all n_nodes = n_points + 1 nodes, for
-implicit dynamics the state derivatives V at the n_points collocation points, and the
-controls U there. With s the normalised node positions, t = t0 + (tf − t0)·s, φ_k the width
-fraction of interval k and D the block-diagonal Radau differentiation matrix
-(n_points × n_nodes, each block N_k × (N_k + 1) sharing its end node with the next block),
-the constraints read, for explicit dynamics ẋ = f (the standard Radau defects, Garg et al.,
-Automatica 46, 2010; Patterson & Rao, ACM TOMS 41, 2014, §3),
+final times, the static parameters, the states X at all n_nodes = n_points + 1 nodes, when
+*lifted* the state derivatives V at the n_points collocation points, and the controls U
+there. With t = t0 + (tf − t0)·s on the normalised node positions s, φ_k the width fraction of
+interval k and D the block-diagonal Radau differentiation matrix (n_points × n_nodes, each
+block N_k × (N_k + 1) sharing its end node with the next block), the constraints read
 
-    collocation   X·Dᵀ − (tf − t0)·F(X, U, T, p)·diag(φ/2) = 0         (n_x × n_points)
-
-and for implicit dynamics r(x, ẋ, u, t, p) = 0, with V lifted into the NLP,
-
-    collocation   X·Dᵀ − (tf − t0)·V·diag(φ/2) = 0                     (n_x × n_points)
-    dynamics      r(X, V, U, T, p) = 0                                  (n_x × n_points)
-
-and for both
-
-    path          g_lo ≤ g(X, U, T, p) ≤ g_hi                           (n_g × n_points)
+    collocation   X·Dᵀ − (tf − t0)·F(X, U, T, p)·diag(φ/2) = 0    without V (Radau defects)
+    collocation   X·Dᵀ − (tf − t0)·V·diag(φ/2) = 0                 with V, and
+    dynamics      r(X, V, U, T, p) = 0   (r = V − f for explicit dynamics)
+    path          g_lo ≤ g(X, U, T, p) ≤ g_hi
     boundary      b_lo ≤ b(x0, xf, t0, tf, p) ≤ b_hi
     objective     Φ(x0, xf, t0, tf, p) + (tf − t0)·Σ_i ω_i·L(x_i, u_i, t_i, p)
 
-with ω the mesh quadrature weights on [0, 1]. Either way every nonlinear term depends on the
-variables of one point only (plus t0, tf, p): f is evaluated per point, and X·Dᵀ is linear.
-V is needed for the implicit form, which would otherwise chain ∂r/∂ẋ through D (coupling
-all points of an interval in the Hessian). For explicit dynamics it doubles the variables and
-the KKT system, but keeps the state nonlinearity of f apart from the bilinear (tf − t0)·V
-term ("lifting", Albersmeyer & Diehl, SIAM J. Optim. 20, 2010): on a pendulum swing-up
-(f ∝ sin θ) IPOPT needed 33 iterations lifted against 127 with the Radau defects, while on
-problems whose f is linear in the states the Radau defects took as many or fewer iterations at
-half the size. So ``state_derivatives="auto"`` (default) lifts V for implicit dynamics and for
-explicit f with a nonzero second derivative in the states, and writes the Radau defects
-otherwise ("lifted" / "eliminated" force either for explicit dynamics). Sharing the interval
-end node makes the state continuous without extra constraints.
+with ω the mesh quadrature weights on [0, 1] (Garg et al., Automatica 46, 2010; Patterson &
+Rao, ACM TOMS 41, 2014, §3). Either way every nonlinear term depends on the variables of one
+point only (plus t0, tf, p). V is needed for implicit dynamics (else ∂r/∂ẋ chains through D).
+For explicit dynamics it doubles the NLP but keeps the nonlinearity of f in the states apart
+from the bilinear (tf − t0)·V term ("lifting", Albersmeyer & Diehl, SIAM J. Optim. 20, 2010):
+a pendulum swing-up took 33 IPOPT iterations lifted against 127 with the Radau defects, while
+dynamics linear in the states took as many or fewer iterations without V, at half the size.
+So ``state_derivatives="auto"`` lifts V for implicit dynamics and for explicit f with a
+structurally nonzero ∂²f/∂x², and writes the Radau defects otherwise (docs/ocp.md has the
+measurements). Sharing the interval end node makes the state continuous.
 
 All nonlinear terms come from one per-point SX Function mapped over the collocation points
 with ``Function.map``. With ``derivatives="structured"`` (default) its Jacobian and the
@@ -44,12 +34,11 @@ constant sparse matrices, which IPOPT receives as ``jac_g``/``hess_lag``; with
 
 Scaling (Betts, *Practical Methods for Optimal Control*, SIAM 2010, §4.8): every variable is
 divided by a scale (from its bounds, else the guess; ``Variable(scale=…)`` overrides), V by
-x-scale / time span, collocation rows by the state scales, the implicit form's dynamics rows by
-max_j |∂r_i/∂ẋ_j|·(V scale)_j at the guess (``Implicit(scale=…)`` overrides; for explicit
-dynamics these scales are computed but unused), path and boundary rows by their largest finite
-bound (else
-their size at the guess), and the objective by its magnitude at the guess. Scales are fixed when
-the NLP is built; everything else numeric enters as bounds (:meth:`Transcription.bounds`).
+x-scale / time span, collocation rows by the state scales, dynamics rows (with V) by
+max_j |∂r_i/∂ẋ_j|·(V scale)_j at the guess (``Implicit(scale=…)`` overrides), path and
+boundary rows by their largest finite bound (else their size at the guess), and the objective
+by its magnitude at the guess. Scales are fixed when the NLP is built; everything else numeric
+enters as bounds (:meth:`Transcription.bounds`).
 """
 
 from __future__ import annotations
