@@ -84,10 +84,11 @@ RETRY_STATUSES = ("Restoration_Failed", "Maximum_Iterations_Exceeded",
 #: quintic is further inside the limits).
 RETRY_FACTORS = (1.4, 0.7, 2.0)
 #: Duration factor of the second guess that cross-checks a converged minimum-time plan
-#: (shorter: the quasi-static estimate is 1.3–2.3 × the optimum of every move longer than
-#: ~60 ms, and a long guess is what lands in a slower local minimum), and how much lower
-#: (relative) its t_f must be for the plan to be re-solved from it: the same minimum from two
-#: guesses agrees to ~1e-9, another local minimum differs by 0.1 % or more.
+#: (shorter: the quasi-static estimate is 1.3–2.6 × the optimum of every move longer than
+#: ~60 ms; on benchmarks/cold_start.py 0.7 × found every lower minimum that 1.4 × found and
+#: more), and how much lower (relative) its t_f must be for the plan to be re-solved from it:
+#: the same minimum from two guesses agrees to ~1e-7, another local minimum differs by 0.1 %
+#: or more.
 CROSS_CHECK_FACTOR = 0.7
 CROSS_CHECK_RTOL = 1e-5
 
