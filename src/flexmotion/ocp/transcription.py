@@ -543,8 +543,10 @@ def transcribe(
     w = ca.MX.sym("w", layout.size)
     Z = _gather(w, zidx)
     dmat = _radau_matrix(mesh)
-    phi_map = _mapped(phi_fun, n_pts, threads)
-    Phi, Obj = phi_map(Z, kconst)
+    # constraints and objective as separate maps: evaluating f (or its gradient) must not
+    # evaluate every constraint row (or the whole Jacobian)
+    Phi = _mapped(ca.Function("rows", [z, kst], [phi]), n_pts, threads)(Z, kconst)
+    Obj = _mapped(ca.Function("obj", [z, kst], [obj]), n_pts, threads)(Z, kconst)
     Xs = ca.reshape(w[layout.x], nx, mesh.n_nodes)
     Phi = ca.vertcat(Phi[:nx, :] + Xs @ ca.sparsify(ca.DM(dmat.T)), Phi[nx:, :])
     bvals = bnd_fun(w[bidx.tolist()])
@@ -637,6 +639,7 @@ def _structured_derivatives(
     phi, obj = phi_fun(z, kst)
     out = ca.vertcat(phi, obj)
     jac_pt = ca.Function("jac_pt", [z, kst], [ca.jacobian(out, z)], PER_POINT_OPTIONS)
+    grad_pt = ca.Function("grad_pt", [z, kst], [ca.jacobian(obj, z)], PER_POINT_OPTIONS)
     lam_pt, lam_f = ca.SX.sym("lam", n_phi), ca.SX.sym("lam_f")
     hess_pt = ca.Function(
         "hess_pt",
@@ -658,6 +661,9 @@ def _structured_derivatives(
     src_r, src_c = np.tile(jr, n_pts), np.tile(jc, n_pts)
     glob_c = zidx[src_c, pt_of]
     is_obj = src_r == n_phi
+    # the objective row's nonzeros are grad_pt's, in the same (column) order, point by point
+    nnz_g = int(np.count_nonzero(jr == n_phi))
+    grad_src = np.arange(nnz_g * n_pts)
     src_pos = np.arange(nnz_pt * n_pts)
     dr, dc = np.nonzero(dmat)  # collocation rows: Xs·Dᵀ adds D[i, m] at (row j of point i, X_jm)
     d_rows = (dr[:, None] * n_phi + np.arange(nx)[None, :]).ravel()
@@ -689,7 +695,7 @@ def _structured_derivatives(
         np.concatenate([glob_c[is_obj], bidx[bc[b_is_obj]]]),
         np.zeros(int(is_obj.sum() + b_is_obj.sum()), int),
         [
-            (slice(0, int(is_obj.sum())), nnz_pt * n_pts, src_pos[is_obj]),
+            (slice(0, int(is_obj.sum())), nnz_g * n_pts, grad_src),
             (slice(int(is_obj.sum()), None), br.size, b_pos[b_is_obj]),
         ],
     )
@@ -722,7 +728,8 @@ def _structured_derivatives(
     jm = _mapped(jac_pt, n_pts, threads)(Z, kconst)
     jb = jac_b(wb)
     jac_nz = p_pt @ _nz(jm) + d_nz + (p_b @ _nz(jb) if br.size else 0)
-    grad_nz = q_pt @ _nz(jm) + (q_b @ _nz(jb) if br.size else 0)
+    gm = _mapped(grad_pt, n_pts, threads)(Z, kconst)
+    grad_nz = q_pt @ _nz(gm) + (q_b @ _nz(jb) if br.size else 0)
     lam_f_mx, lam_g_mx = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
     lam_pts = ca.reshape(lam_g_mx[: n_phi * n_pts], n_phi, n_pts)
     hm = _mapped(hess_pt, n_pts, threads)(Z, kconst, lam_pts, ca.repmat(lam_f_mx, 1, n_pts))
