@@ -17,8 +17,8 @@ derivative shaper of Singer & Seering, "Preshaping command inputs to reduce syst
 vibration", 1990, lasts one period). So the duration is never taken below that period
 (``vibration`` in ``limiting``: the longest period of the elastic modes with the motors
 free, linearised at rest at the start and at the goal,
-:func:`flexmotion.robots.linear.natural_frequencies`): 27.2 ms on the reference robot, which
-decides for moves of a few mm or degrees.
+:func:`flexmotion.robots.linear.natural_frequencies`): 27.1 ms at the centroid of the
+reference robot, which decides for moves of a few mm or degrees.
 """
 
 from __future__ import annotations
