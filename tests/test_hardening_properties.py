@@ -201,7 +201,8 @@ poses = st.lists(st.floats(min_value=-100.0, max_value=500.0), min_size=2, max_s
 @given(poses, poses)
 def test_cli_check_on_random_poses(tmp_path_factory, capsys, start, goal):
     """Any pose in a box around the workspace: reachable (exit 0) or a one-line reason
-    (exit 2) naming the chain that cannot close or the singularity — never a crash."""
+    (exit 2) naming the chain that cannot close, the singularity or the unit slip (every
+    coordinate below 1 under "mm") — never a crash."""
     data = copy.deepcopy(PLAN)
     data["move"].update(start=start, goal=goal)
     path = tmp_path_factory.mktemp("pose") / "case.toml"
@@ -213,7 +214,8 @@ def test_cli_check_on_random_poses(tmp_path_factory, capsys, start, goal):
     assert code in (EXIT_OK, EXIT_INPUT), err
     if code == EXIT_INPUT:
         assert err.startswith("error: ") and err.count("\n") == 1, err
-        assert any(word in err for word in ("chain", "singular", "workspace", "equals")), err
+        reasons = ("chain", "singular", "workspace", "equals", "move.units")
+        assert any(word in err for word in reasons), err
 
 
 def _api_constructors():

@@ -17,6 +17,7 @@ from flexmotion.ocp import collocation
 __all__ = ["Mesh"]
 
 FRACTION_SUM_TOL = 1e-9  # |Σ fractions - 1| accepted before renormalising exactly.
+MAX_INTERVALS = 100_000  # Mesh.uniform refuses more (10⁵ intervals: millions of NLP rows)
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,9 @@ class Mesh:
         """``intervals`` equal intervals with ``degree`` LGR points each."""
         if isinstance(intervals, bool) or not isinstance(intervals, int) or intervals < 1:
             raise ConfigError(f"`intervals` must be an integer ≥ 1, got {intervals!r}")
+        if intervals > MAX_INTERVALS:  # refuse before allocating millions of tuples
+            raise ConfigError(f"`intervals` must be at most {MAX_INTERVALS:,} (an NLP that "
+                              f"size would not fit in memory), got {intervals!r}")
         return cls(fractions=(1.0 / intervals,) * intervals, degrees=(degree,) * intervals)
 
     @classmethod
