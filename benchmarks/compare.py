@@ -223,15 +223,18 @@ def run_paper_case(tools: dict, *, repeats: int = 2, log=print) -> list[PeerResu
                       success=all(r.success for r in runs))
         rows.append(row)
         log(f"  3rrr_paper         {name:13s} build {row.build_time:8.3f} s  "
-            f"solve {row.solve_time:8.3f} s  it {row.iterations:4d}  t_f {row.objective:.9g}")
+            f"solve {row.solve_time:8.3f} s  it {row.iterations:4d}  J {row.objective:.9g}")
     return rows
 
 
 def paper_table(rows: Sequence[PeerResult | Failure]) -> str:
-    """flexmotion against the floor on the 3RRR case; t_f difference instead of a reference."""
+    """flexmotion against the floor on the 3RRR case; J difference instead of a reference.
+
+    J is the planner's default minimum-time cost, t_f + 0.01·∫Σ(u/ū_ref)² dt (s).
+    """
     base = next((r for r in rows if isinstance(r, PeerResult) and r.tool == "flexmotion"), None)
-    lines = ["| tool | build (s) | solve (s) | total (s) | ratio to flexmotion | t_f (s) | "
-             "t_f − flexmotion's | iterations | NLP vars × cons |", "|" + "---|" * 9]
+    lines = ["| tool | build (s) | solve (s) | total (s) | ratio to flexmotion | J (s) | "
+             "J − flexmotion's | iterations | NLP vars × cons |", "|" + "---|" * 9]
     for row in rows:
         if isinstance(row, Failure):
             lines.append(f"| {row.tool} | failed: {row.message[:120]} |" + " |" * 7)
