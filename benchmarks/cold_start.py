@@ -148,12 +148,14 @@ def main(argv=None) -> int:
     parser.add_argument("--max-iterations", type=int, default=SolverOptions().max_iterations)
     parser.add_argument("--intervals", type=int, default=MeshOptions().intervals)
     parser.add_argument("--degree", type=int, default=MeshOptions().degree)
+    parser.add_argument("--refine", action="store_true",
+                        help="refine to the default 1e-6 (the planner's default; slow)")
     parser.add_argument("--guesses", default="",
                         help="also solve from quintics of these factors × the estimate, e.g. "
                              "0.7,1.4,2 (no verification), and report the default's excess")
     args = parser.parse_args(argv)
     params, limits = reference_parameters()
-    mesh = MeshOptions(intervals=args.intervals, degree=args.degree, refine=False)
+    mesh = MeshOptions(intervals=args.intervals, degree=args.degree, refine=args.refine)
     solver = SolverOptions(max_iterations=args.max_iterations)
     planner = planner_for(params, limits, mesh=mesh, solver=solver)
 
@@ -169,7 +171,7 @@ def main(argv=None) -> int:
     only = {int(v) for v in args.only.split(",") if v}
     print(f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}, load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; {args.intervals} x "
-          f"{args.degree} mesh, no refinement, "
+          f"{args.degree} mesh, {'refined to 1e-6' if args.refine else 'no refinement'}, "
           f"IPOPT cap {args.max_iterations}; commit {_commit()}")
     header = (f"{'#':>2} {'move':<24} {'start + delta (mm, deg)':<38} {'guess ms':>8} "
               f"{'lim':>11} {'it1':>5} {'it all':>6} {'status':<10} {'t_f ms':>8} "
