@@ -53,6 +53,14 @@ def hypersensitive() -> ocp.Problem:
     )
 
 
+def _switch_error(located, switching) -> float:
+    """Largest |located − reference| switch time, nan when the counts differ."""
+    located = np.asarray(located, dtype=float)
+    if located.size != len(switching):
+        return math.nan
+    return float(np.max(np.abs(located - np.asarray(switching))))
+
+
 def double_integrator(v0: float = 0.0) -> ocp.Problem:
     """Minimum-time double integrator, |u| <= 1, from (0, v0) to rest at x = 1."""
     return ocp.Problem(
@@ -200,20 +208,14 @@ def bang_bang_study(starts=((10, 6), (6, 10))) -> None:
                 )
                 print(header)
                 for row in history.iterations:
-                    located = np.array(row.switches)
-                    error = math.nan
-                    if located.size == len(switching):
-                        error = float(np.max(np.abs(located - switching)))
+                    error = _switch_error(row.switches, switching)
                     print(
                         f"{row.iteration:>4} {row.intervals:>9} {row.points:>6} "
                         f"{row.nlp_iterations:>8} {row.solve_time:>7.3f} {row.max_error:>10.2e} "
                         f"{abs(row.final_time - final_time):>10.2e} {error:>10.2e} "
                         f"{row.switch_offset:>9.2e}"
                     )
-                located = np.array([switch.time for switch in solution.switches])
-                error = math.nan
-                if located.size == len(switching):
-                    error = float(np.max(np.abs(located - switching)))
+                error = _switch_error([switch.time for switch in solution.switches], switching)
                 print(
                     f"returned: {solution.mesh.n_points} points, |tf - tf*| = "
                     f"{abs(solution.final_time - final_time):.2e}, switch error {error:.2e}"
