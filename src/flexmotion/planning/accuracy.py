@@ -13,7 +13,7 @@ problem, whose ``state_derivative`` solves the residual). The path rows checked 
 nodes are the limits (envelope, speed, Δη, curvature); the residual rows are not limits but
 the dynamics, and enter through the state error.
 
-:func:`plan_errors` returns :class:`flexmotion.ocp.error.MeshErrors` for
+:class:`DynamicsError` returns :class:`flexmotion.ocp.error.MeshErrors` for
 :func:`flexmotion.ocp.refine.next_mesh`, so the ph rule and the switch bracketing are the ocp
 layer's.
 """
@@ -25,7 +25,7 @@ import numpy as np
 from flexmotion.ocp import error as mesh_error
 from flexmotion.planning.problem import PointToPoint
 
-__all__ = ["DynamicsError", "driving_errors", "plan_errors"]
+__all__ = ["DynamicsError", "driving_errors"]
 
 
 class DynamicsError:
@@ -66,12 +66,6 @@ class DynamicsError:
         controls = np.asarray(solution.u, dtype=float)[:3]
         return mesh_error.estimate_errors(problem, solution.mesh, solution.t, solution.x,
                                           controls, solution.p, tolerance=tolerance)
-
-
-def plan_errors(builder: PointToPoint, move, limits, solution, *,
-                tolerance: float = 1e-6) -> mesh_error.MeshErrors:
-    """One-shot :class:`DynamicsError` (builds the implicit problem each call)."""
-    return DynamicsError(builder)(move, limits, solution, tolerance=tolerance)
 
 
 def driving_errors(errors: mesh_error.MeshErrors, tolerance: float,

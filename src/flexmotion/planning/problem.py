@@ -52,10 +52,6 @@ TIME_BOX = (0.1, 10.0)
 ENVELOPE_SIGNS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
-def _elapsed(x0, xf, t0, tf, p):
-    return tf - t0
-
-
 def state_names(robot) -> tuple[list[str], list[str], list[str]]:
     """Names of τ, q and q̇ entries, e.g. ``tau1``, ``x``, ``m1``, ``xd``, ``md1``.
 
@@ -195,7 +191,7 @@ class PointToPoint:
             def regulariser(x, u, t, p):  # ε Σ (u_i/ū_ref)²: a continuous torque rate
                 return smoothing * ca.sumsqr(u[:3] / SCALE_TORQUE_RATE)
 
-            return ocp.Objective(mayer=_elapsed, lagrange=regulariser)
+            return ocp.Objective(mayer=ocp.MinimumTime().mayer, lagrange=regulariser)
         curvature_max = self.curvature_max(limits)
         n_flex = self.nq - 3
 
