@@ -43,6 +43,8 @@ enters as bounds (:meth:`Transcription.bounds`).
 
 from __future__ import annotations
 
+import shutil
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Literal
 
@@ -65,6 +67,15 @@ TINY_SCALE = 1e-12  # Magnitudes below this are treated as zero when choosing a 
 # instructions on the benchmark mechanism but costs 0.57 s CPU of build for no measurable
 # gain in solve time, so it is off.)
 PER_POINT_OPTIONS: dict = {}
+# The per-point Jacobian and Hessian are compiled to C when a compiler is found: on the paper's
+# robot (13 200 SX instructions per point Hessian) the mapped Hessian over 500 points takes
+# 7.2 ms compiled at -O0 (0.45 s to compile), 3.7 ms at -O1 (1.8 s), 36 ms in CasADi's virtual
+# machine. The scales are an input of the per-point functions, so every mesh and move of one
+# problem structure shares one compiled copy (_COMPILED, keyed on the per-point function).
+JIT_FLAGS = ("-O0",)
+COMPILER = shutil.which("gcc") or shutil.which("cc")
+COMPILED_CACHE_SIZE = 16
+_COMPILED: OrderedDict = OrderedDict()
 
 
 def _auto_scale(lower, upper, values) -> float:
@@ -397,21 +408,32 @@ def transcribe(
     zx, zv, zu = ca.SX.sym("xs", nx), ca.SX.sym("vs", nx), ca.SX.sym("us", nu)
     zt0, ztf, zp = ca.SX.sym("t0s"), ca.SX.sym("tfs"), ca.SX.sym("ps", npar)
     kst = ca.SX.sym("k", 3)  # per-point constants: s, ω, φ/2
-    x, v, u, p = _scaled(sx, zx), _scaled(sv, zv), _scaled(su, zu), _scaled(sp, zp)
-    t0, tf = ts * zt0, ts * ztf
+    # the scales as a symbolic input c = [ts, 1/sj, sx, 1/sx, sv, su, sp, 1/sdyn, 1/spath]
+    c_parts = [[ts], [1.0 / sj], sx, 1.0 / sx, sv, su, sp, 1.0 / sdyn if lifted else [], 1 / spath]
+    c_val = np.concatenate([np.asarray(a, dtype=float).ravel() for a in c_parts])
+    c_sym = ca.SX.sym("c", c_val.size)
+    c_split, at = [], 0
+    for a in c_parts:
+        c_split.append(c_sym[at : at + np.size(a)])
+        at += np.size(a)
+    c_ts, c_isj, c_sx, c_isx, c_sv, c_su, c_sp, c_idyn, c_ipath = c_split
+    x, v, u, p = c_sx * zx, c_sv * zv, (c_su * zu if nu else zu), (c_sp * zp if npar else zp)
+    t0, tf = c_ts * zt0, c_ts * ztf
     t = t0 + (tf - t0) * kst[0]
     dyn, path, lag = user.point(x, v, u, t, p)
     if lifted:
         z = ca.vertcat(zx, zv, zu, zt0, ztf, zp)
-        rows = [-(tf - t0) * kst[2] * _scaled(1.0 / sx, v), _scaled(1.0 / sdyn, dyn)]
+        rows = [-(tf - t0) * kst[2] * (c_isx * v), c_idyn * dyn]
     else:  # the Radau defect with f at the point (path and lag do not depend on v)
         z = ca.vertcat(zx, zu, zt0, ztf, zp)
-        rows = [-(tf - t0) * kst[2] * _scaled(1.0 / sx, user.rhs(x, u, t, p))]
-    phi = ca.vertcat(*rows, _scaled(1.0 / spath, path))
-    obj = (tf - t0) * kst[1] * lag / sj
-    phi_fun = ca.Function("phi", [z, kst], [phi, obj])
+        rows = [-(tf - t0) * kst[2] * (c_isx * user.rhs(x, u, t, p))]
+    phi = ca.vertcat(*rows, c_ipath * path if spath.size else path)
+    obj = (tf - t0) * kst[1] * lag * c_isj
+    phi_fun = ca.Function("phi", [z, kst, c_sym], [phi, obj])
     n_phi = phi.numel()
     zb = ca.vertcat(ca.SX.sym("x0s", nx), ca.SX.sym("xfs", nx), zt0, ztf, zp)
+    t0, tf = ts * zt0, ts * ztf
+    p = _scaled(sp, zp)
     b, mayer = user.boundary(_scaled(sx, zb[:nx]), _scaled(sx, zb[nx : 2 * nx]), t0, tf, p)
     bnd = ca.vertcat(_scaled(1.0 / sbound, b), mayer / sj)
     bnd_fun = ca.Function("bnd", [zb], [bnd])
@@ -430,7 +452,9 @@ def transcribe(
         ]
     )  # (n_z, n_points)
     bidx = np.concatenate([xi[:, 0], xi[:, -1], [0, 1], pidx])
-    kconst = ca.DM(np.vstack([s_pts, omega, frac / 2]))
+    kconst = ca.DM(np.vstack([s_pts, omega, frac / 2, np.repeat(c_val[:, None], n_pts, axis=1)]))
+    kst_c = ca.vertcat(kst, c_sym)  # the per-point functions take (z, [k; c])
+    phi_fun = ca.Function("phi", [z, kst_c], phi_fun(z, kst, c_sym))
 
     # -- the NLP (MX around the mapped per-point function) -----------------------------------
     w = ca.MX.sym("w", layout.size)
@@ -438,8 +462,8 @@ def transcribe(
     dmat = _radau_matrix(mesh)
     # constraints and objective as separate maps: evaluating f (or its gradient) must not
     # evaluate every constraint row (or the whole Jacobian)
-    Phi = _mapped(ca.Function("rows", [z, kst], [phi]), n_pts, threads)(Z, kconst)
-    Obj = _mapped(ca.Function("obj", [z, kst], [obj]), n_pts, threads)(Z, kconst)
+    Phi = _mapped(ca.Function("rows", [z, kst_c], [phi]), n_pts, threads)(Z, kconst)
+    Obj = _mapped(ca.Function("obj", [z, kst_c], [obj]), n_pts, threads)(Z, kconst)
     Xs = ca.reshape(w[layout.x], nx, mesh.n_nodes)
     Phi = ca.vertcat(Phi[:nx, :] + Xs @ ca.sparsify(ca.DM(dmat.T)), Phi[nx:, :])
     bvals = bnd_fun(w[bidx.tolist()])
@@ -520,6 +544,45 @@ def _mapped(fun: ca.Function, n: int, threads: int) -> ca.Function:
     return fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
 
 
+def _per_point_derivatives(phi_fun: ca.Function) -> tuple[ca.Function, ...]:
+    """Per-point Jacobian of (Φ, objective), objective gradient and Lagrangian Hessian.
+
+    Functions of (z, [k; c]) (and, for the Hessian, the point's multipliers and the objective
+    weight), compiled when a C compiler is available and cached on ``phi_fun``: the scales
+    are inputs, so all meshes and moves of one problem structure share them.
+    """
+    key = phi_fun.serialize()
+    if key in _COMPILED:
+        _COMPILED.move_to_end(key)
+        return _COMPILED[key]
+    z, kst = phi_fun.sx_in(0), phi_fun.sx_in(1)
+    phi, obj = phi_fun(z, kst)
+    lam_pt, lam_f = ca.SX.sym("lam", phi.numel()), ca.SX.sym("lam_f")
+    jac = ca.jacobian(ca.vertcat(phi, obj), z)
+    hess = ca.hessian(ca.dot(lam_pt, phi) + lam_f * obj, z)[0]
+    grad_pt = ca.Function("grad_pt", [z, kst], [ca.jacobian(obj, z)], PER_POINT_OPTIONS)
+    jac_pt = hess_pt = None
+    if COMPILER is not None:
+        jit = {
+            **PER_POINT_OPTIONS,
+            "jit": True,
+            "compiler": "shell",
+            "jit_options": {"compiler": COMPILER, "flags": list(JIT_FLAGS), "verbose": False},
+        }
+        try:
+            jac_pt = ca.Function("jac_pt", [z, kst], [jac], jit)
+            hess_pt = ca.Function("hess_pt", [z, kst, lam_pt, lam_f], [hess], jit)
+        except RuntimeError:  # the compiler failed: CasADi's virtual machine evaluates them
+            jac_pt = hess_pt = None
+    if jac_pt is None:
+        jac_pt = ca.Function("jac_pt", [z, kst], [jac], PER_POINT_OPTIONS)
+        hess_pt = ca.Function("hess_pt", [z, kst, lam_pt, lam_f], [hess], PER_POINT_OPTIONS)
+    _COMPILED[key] = (jac_pt, grad_pt, hess_pt)
+    while len(_COMPILED) > COMPILED_CACHE_SIZE:
+        _COMPILED.popitem(last=False)
+    return jac_pt, grad_pt, hess_pt
+
+
 def _structured_derivatives(
     layout, phi_fun, bnd_fun, zidx, bidx, kconst, dmat, n_phi, nb, nlp, threads
 ):
@@ -527,19 +590,8 @@ def _structured_derivatives(
     n_pts, n_w = layout.n_points, layout.size
     n_g = n_phi * n_pts + nb
     nx = layout.n_x
-    z = phi_fun.sx_in(0)
-    kst = phi_fun.sx_in(1)
-    phi, obj = phi_fun(z, kst)
-    out = ca.vertcat(phi, obj)
-    jac_pt = ca.Function("jac_pt", [z, kst], [ca.jacobian(out, z)], PER_POINT_OPTIONS)
-    grad_pt = ca.Function("grad_pt", [z, kst], [ca.jacobian(obj, z)], PER_POINT_OPTIONS)
-    lam_pt, lam_f = ca.SX.sym("lam", n_phi), ca.SX.sym("lam_f")
-    hess_pt = ca.Function(
-        "hess_pt",
-        [z, kst, lam_pt, lam_f],
-        [ca.hessian(ca.dot(lam_pt, phi) + lam_f * obj, z)[0]],
-        PER_POINT_OPTIONS,
-    )
+    jac_pt, grad_pt, hess_pt = _per_point_derivatives(phi_fun)
+    lam_f = ca.SX.sym("lam_f")
     zb = bnd_fun.sx_in(0)
     bnd = bnd_fun(zb)
     jac_b = ca.Function("jac_b", [zb], [ca.jacobian(bnd, zb)])

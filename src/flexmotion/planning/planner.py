@@ -64,7 +64,13 @@ REFINE_MARGIN = 10.0
 #: default pivot tolerance (1e-6) misjudges the inertia of this KKT system: on the refined
 #: paper case (467 points) IPOPT then needed 39 factorisations and 229 back-solves in 20
 #: iterations, with 1e-3 22 and 66 in 21, for a 4 % larger factor.
-PLANNER_IPOPT = {"mumps_pivtol": 1e-3}
+#: MUMPS's AMD ordering (0) instead of the Solver's AMF (2): on the four refined meshes of the
+#: paper case 5.65 s against 7.16 s, same iterations and optima.
+PLANNER_IPOPT = {"mumps_pivtol": 1e-3, "mumps_pivot_order": 0}
+#: IPOPT options of the refined meshes on top: bound multipliers from μ/slack instead of 1
+#: took 16 + 19 + 21 + 19 instead of 17 + 22 + 21 + 21 iterations on the paper case (t_f
+#: within 4e-9 relative).
+REFINED_IPOPT = {"bound_mult_init_method": "mu-based"}
 #: Re-centrings of the free final-time box when t_f ends on its lower end (within RTOL).
 TIME_BOX_ROUNDS = 4
 TIME_BOX_RTOL = 1e-6
@@ -304,10 +310,10 @@ class Planner:
             return self._solvers[mesh], 0.0
         options = self.solver_options
         start = ocp.Mesh.uniform(self.mesh_options.intervals, self.mesh_options.degree)
-        iterations = options.max_iterations
+        iterations, refined = options.max_iterations, {}
         if mesh != start:
-            iterations = min(iterations, REFINED_MAX_ITERATIONS)
-        ipopt = {**PLANNER_IPOPT, **dict(options.ipopt)}
+            iterations, refined = min(iterations, REFINED_MAX_ITERATIONS), REFINED_IPOPT
+        ipopt = {**PLANNER_IPOPT, **refined, **dict(options.ipopt)}
         solver = ocp.Solver(problem, mesh, guess=guess, expand=self.expand,
                             tolerance=options.tolerance,
                             max_iterations=iterations,
