@@ -75,11 +75,13 @@ def run(label: str, *, refine: bool, formulation: str = "inverse", moves: bool =
             print(f"  {key:<26}{stats[key]:8.3f} s")
     its = max(1, int(stats.get("iter_count", 0)))
     hess, jac = stats.get("t_wall_nlp_hess_l", 0.0), stats.get("t_wall_nlp_jac_g", 0.0)
-    evals = sum(v for k, v in stats.items() if k.startswith("t_wall_nlp_"))
-    rest = stats.get("t_wall_total", math.nan) - evals
+    evals = sum(v for k, v in stats.items()
+                if k.startswith(("t_wall_nlp_", "t_wall_callback")))
+    rest = result.mesh_history[-1]["solve_time_s"] - evals  # the last solve is on `first`
     print(f"{'final mesh, ms / iteration':<28}{1e3 * rest / its:8.1f} IPOPT + MUMPS, "
           f"{1e3 * hess / its:.1f} Hessian, {1e3 * jac / its:.1f} Jacobian, "
-          f"{1e3 * (evals - hess - jac) / its:.1f} other evaluations ({its} iterations)")
+          f"{1e3 * (evals - hess - jac) / its:.1f} other evaluations and callback ({its} "
+          "iterations)")
     if moves:
         print(f"{'next moves (cached NLP)':<28}")
         for move in OTHER_MOVES:

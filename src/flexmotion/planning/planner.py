@@ -69,8 +69,9 @@ REFINE_MARGIN = 10.0
 PLANNER_IPOPT = {"mumps_pivtol": 1e-3, "mumps_pivot_order": 0}
 #: IPOPT options of the refined meshes on top: bound multipliers from μ/slack instead of 1
 #: took 16 + 19 + 21 + 19 instead of 17 + 22 + 21 + 21 iterations on the paper case (t_f
-#: within 4e-9 relative).
-REFINED_IPOPT = {"bound_mult_init_method": "mu-based"}
+#: within 4e-9 relative). No least-squares estimate of the constraint multipliers: IPOPT
+#: discarded it anyway (same iterates), and it cost one more factorisation per mesh (-4 %).
+REFINED_IPOPT = {"bound_mult_init_method": "mu-based", "constr_mult_init_max": 0.0}
 #: Re-centrings of the free final-time box when t_f ends on its lower end (within RTOL).
 TIME_BOX_ROUNDS = 4
 TIME_BOX_RTOL = 1e-6
