@@ -52,7 +52,9 @@ def _ad_derivatives(tr, w0, lf0, lg0):
     return [np.asarray(ca.densify(m)) for m in ad(w0, lf0, lg0)]
 
 
-def test_second_mesh_and_scales_reuse_the_per_point_functions_and_stay_exact():
+@pytest.mark.parametrize("min_work", [0, 10**12], ids=["compiled", "interpreted"])
+def test_second_mesh_and_scales_reuse_the_per_point_functions_and_stay_exact(
+        min_work, monkeypatch):
     # Two transcriptions with other scales (time, states, objective from another guess) and
     # another mesh: the second adds nothing to the cache of per-point derivative Functions,
     # and its structured derivatives still equal CasADi's AD of its own NLP (so the scales
@@ -60,6 +62,7 @@ def test_second_mesh_and_scales_reuse_the_per_point_functions_and_stay_exact():
     problem = _problem()
     mesh_a = ocp.Mesh.uniform(3, 4)
     mesh_b = ocp.Mesh.from_breakpoints([0.0, 0.2, 0.7, 1.0], [5, 3, 6])
+    monkeypatch.setattr(transcription, "JIT_MIN_WORK", min_work)
     transcription._COMPILED.clear()
     tr_a = transcribe(problem, mesh_a, guess=initial_guess(problem, mesh_a))
     cached = len(transcription._COMPILED)
@@ -89,8 +92,11 @@ def test_compiled_and_interpreted_per_point_functions_solve_alike(monkeypatch):
     # machine (no compiler): same iterations and optimum.
     problem = _problem()
     mesh = ocp.Mesh.uniform(4, 5)
+    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)  # compile even this small NLP
     transcription._COMPILED.clear()
     compiled = ocp.solve(problem, mesh, reuse=False, tolerance=1e-10)
+    assert transcription._COMPILED and all(
+        e["compiled"] for e in transcription._COMPILED.values())
     monkeypatch.setattr(transcription, "COMPILER", None)
     transcription._COMPILED.clear()
     interpreted = ocp.solve(problem, mesh, reuse=False, tolerance=1e-10)

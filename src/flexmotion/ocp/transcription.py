@@ -72,7 +72,11 @@ PER_POINT_OPTIONS: dict = {}
 # 7.2 ms compiled at -O0 (0.45 s to compile), 3.7 ms at -O1 (1.8 s), 36 ms in CasADi's virtual
 # machine. The scales are an input of the per-point functions, so every mesh and move of one
 # problem structure shares one compiled copy (_COMPILED, keyed on the per-point function).
+# Only NLPs whose Hessian is worth it are compiled (points × Hessian instructions above
+# JIT_MIN_WORK, ~5 ms per evaluation in the virtual machine): the paper's 6 × 10 mesh (0.8 M)
+# solves in 0.5 s, less than the compiler takes.
 JIT_FLAGS = ("-O0",)
+JIT_MIN_WORK = 1_000_000
 COMPILER = shutil.which("gcc") or shutil.which("cc")
 COMPILED_CACHE_SIZE = 16
 _COMPILED: OrderedDict = OrderedDict()
@@ -544,25 +548,35 @@ def _mapped(fun: ca.Function, n: int, threads: int) -> ca.Function:
     return fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
 
 
-def _per_point_derivatives(phi_fun: ca.Function) -> tuple[ca.Function, ...]:
+def _per_point_derivatives(phi_fun: ca.Function, n_points: int) -> tuple[ca.Function, ...]:
     """Per-point Jacobian of (Φ, objective), objective gradient and Lagrangian Hessian.
 
     Functions of (z, [k; c]) (and, for the Hessian, the point's multipliers and the objective
-    weight), compiled when a C compiler is available and cached on ``phi_fun``: the scales
-    are inputs, so all meshes and moves of one problem structure share them.
+    weight), cached on ``phi_fun``: the scales are inputs, so all meshes and moves of one
+    problem structure share them. The Jacobian and Hessian are compiled (once) when a C
+    compiler is available and ``n_points`` × Hessian instructions exceeds ``JIT_MIN_WORK``.
     """
     key = phi_fun.serialize()
-    if key in _COMPILED:
-        _COMPILED.move_to_end(key)
-        return _COMPILED[key]
-    z, kst = phi_fun.sx_in(0), phi_fun.sx_in(1)
-    phi, obj = phi_fun(z, kst)
-    lam_pt, lam_f = ca.SX.sym("lam", phi.numel()), ca.SX.sym("lam_f")
-    jac = ca.jacobian(ca.vertcat(phi, obj), z)
-    hess = ca.hessian(ca.dot(lam_pt, phi) + lam_f * obj, z)[0]
-    grad_pt = ca.Function("grad_pt", [z, kst], [ca.jacobian(obj, z)], PER_POINT_OPTIONS)
-    jac_pt = hess_pt = None
-    if COMPILER is not None:
+    entry = _COMPILED.get(key)
+    if entry is None:
+        z, kst = phi_fun.sx_in(0), phi_fun.sx_in(1)
+        phi, obj = phi_fun(z, kst)
+        lam_pt, lam_f = ca.SX.sym("lam", phi.numel()), ca.SX.sym("lam_f")
+        jac = ca.jacobian(ca.vertcat(phi, obj), z)
+        hess = ca.hessian(ca.dot(lam_pt, phi) + lam_f * obj, z)[0]
+        entry = {
+            "grad": ca.Function("grad_pt", [z, kst], [ca.jacobian(obj, z)], PER_POINT_OPTIONS),
+            "jac": ca.Function("jac_pt", [z, kst], [jac], PER_POINT_OPTIONS),
+            "hess": ca.Function("hess_pt", [z, kst, lam_pt, lam_f], [hess], PER_POINT_OPTIONS),
+            "compiled": None,
+        }
+        _COMPILED[key] = entry
+        while len(_COMPILED) > COMPILED_CACHE_SIZE:
+            _COMPILED.popitem(last=False)
+    _COMPILED.move_to_end(key)
+    jac_pt, hess_pt = entry["jac"], entry["hess"]
+    worth = n_points * hess_pt.n_instructions() > JIT_MIN_WORK
+    if entry["compiled"] is None and worth and COMPILER is not None:
         jit = {
             **PER_POINT_OPTIONS,
             "jit": True,
@@ -570,17 +584,14 @@ def _per_point_derivatives(phi_fun: ca.Function) -> tuple[ca.Function, ...]:
             "jit_options": {"compiler": COMPILER, "flags": list(JIT_FLAGS), "verbose": False},
         }
         try:
-            jac_pt = ca.Function("jac_pt", [z, kst], [jac], jit)
-            hess_pt = ca.Function("hess_pt", [z, kst, lam_pt, lam_f], [hess], jit)
+            entry["compiled"] = tuple(
+                ca.Function(f.name(), f.sx_in(), f.call(f.sx_in()), jit) for f in (jac_pt, hess_pt)
+            )
         except RuntimeError:  # the compiler failed: CasADi's virtual machine evaluates them
-            jac_pt = hess_pt = None
-    if jac_pt is None:
-        jac_pt = ca.Function("jac_pt", [z, kst], [jac], PER_POINT_OPTIONS)
-        hess_pt = ca.Function("hess_pt", [z, kst, lam_pt, lam_f], [hess], PER_POINT_OPTIONS)
-    _COMPILED[key] = (jac_pt, grad_pt, hess_pt)
-    while len(_COMPILED) > COMPILED_CACHE_SIZE:
-        _COMPILED.popitem(last=False)
-    return jac_pt, grad_pt, hess_pt
+            entry["compiled"] = ()
+    if worth and entry["compiled"]:
+        jac_pt, hess_pt = entry["compiled"]
+    return jac_pt, entry["grad"], hess_pt
 
 
 def _structured_derivatives(
@@ -590,7 +601,7 @@ def _structured_derivatives(
     n_pts, n_w = layout.n_points, layout.size
     n_g = n_phi * n_pts + nb
     nx = layout.n_x
-    jac_pt, grad_pt, hess_pt = _per_point_derivatives(phi_fun)
+    jac_pt, grad_pt, hess_pt = _per_point_derivatives(phi_fun, n_pts)
     lam_f = ca.SX.sym("lam_f")
     zb = bnd_fun.sx_in(0)
     bnd = bnd_fun(zb)
