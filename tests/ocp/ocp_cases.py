@@ -192,3 +192,23 @@ def resimulate(solution: ocp.Solution) -> np.ndarray:
 
         x = solve_ivp(rhs, (ta, tb), x, rtol=SIM_RTOL, atol=SIM_ATOL, method="DOP853").y[:, -1]
     return x
+
+
+def assert_structured_derivatives_equal_ad(tr, w0, lf0, lg0) -> None:
+    """The transcription's grad f, jac g and upper Lagrangian Hessian at (w0, lf0, lg0) equal
+    CasADi's AD of the whole NLP (the second method)."""
+    w, f, g = tr.nlp["x"], tr.nlp["f"], tr.nlp["g"]
+    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", g.numel())
+    ad = ca.Function(
+        "ad", [w, lam_f, lam_g],
+        [ca.gradient(f, w), ca.jacobian(g, w),
+         ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), w)[0])],
+    )
+    grad_ad, jac_ad, hess_ad = (np.asarray(ca.densify(m)) for m in ad(w0, lf0, lg0))
+    opts = tr.options
+    grad = np.asarray(opts["grad_f"](w0, [])[1]).ravel()
+    jac = np.asarray(ca.densify(opts["jac_g"](w0, [])[1]))
+    hess = np.asarray(ca.densify(opts["hess_lag"](w0, [], lf0, lg0)))
+    assert np.allclose(grad, grad_ad.ravel(), rtol=1e-12, atol=1e-12)
+    assert np.allclose(jac, jac_ad, rtol=1e-12, atol=1e-12)
+    assert np.allclose(hess, hess_ad, rtol=1e-12, atol=1e-11)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import ocp_cases as cases
 import pytest
 
 from flexmotion import ocp
@@ -39,19 +40,6 @@ def _problem() -> ocp.Problem:
     )
 
 
-def _ad_derivatives(tr, w0, lf0, lg0):
-    """grad f, jac g, upper Hessian of the Lagrangian by CasADi's AD of the whole NLP."""
-    w, f, g = tr.nlp["x"], tr.nlp["f"], tr.nlp["g"]
-    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", g.numel())
-    ad = ca.Function(
-        "ad",
-        [w, lam_f, lam_g],
-        [ca.gradient(f, w), ca.jacobian(g, w),
-         ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), w)[0])],
-    )
-    return [np.asarray(ca.densify(m)) for m in ad(w0, lf0, lg0)]
-
-
 @pytest.mark.parametrize("min_work", [0, 10**12], ids=["compiled", "interpreted"])
 def test_second_mesh_and_scales_reuse_the_per_point_functions_and_stay_exact(
         min_work, monkeypatch):
@@ -77,14 +65,7 @@ def test_second_mesh_and_scales_reuse_the_per_point_functions_and_stay_exact(
     for tr in (tr_a, tr_b):
         w0 = rng.uniform(0.2, 1.0, tr.layout.size)
         lf0, lg0 = 0.7, rng.normal(size=tr.nlp["g"].numel())
-        grad_ad, jac_ad, hess_ad = _ad_derivatives(tr, w0, lf0, lg0)
-        opts = tr.options
-        grad = np.asarray(opts["grad_f"](w0, [])[1]).ravel()
-        jac = np.asarray(ca.densify(opts["jac_g"](w0, [])[1]))
-        hess = np.asarray(ca.densify(opts["hess_lag"](w0, [], lf0, lg0)))
-        assert np.allclose(grad, grad_ad.ravel(), rtol=1e-12, atol=1e-12)
-        assert np.allclose(jac, jac_ad, rtol=1e-12, atol=1e-12)
-        assert np.allclose(hess, hess_ad, rtol=1e-12, atol=1e-11)
+        cases.assert_structured_derivatives_equal_ad(tr, w0, lf0, lg0)
 
 
 def test_compiled_and_interpreted_per_point_functions_solve_alike(monkeypatch):

@@ -119,27 +119,10 @@ def test_structured_derivatives_equal_casadi_ad(implicit, form):
     # CasADi's AD of the same NLP, at a random primal-dual point.
     problem = _with_path_and_parameter(implicit=implicit)
     tr = _built(problem, MESH, form)
-    w, f, g = tr.nlp["x"], tr.nlp["f"], tr.nlp["g"]
-    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", g.numel())
-    ad = ca.Function(
-        "ad", [w, lam_f, lam_g],
-        [
-            ca.gradient(f, w),
-            ca.jacobian(g, w),
-            ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), w)[0]),
-        ],
-    )
     rng = np.random.default_rng(5)
-    w0 = rng.uniform(0.2, 1.0, w.numel())
-    lf0, lg0 = 0.7, rng.normal(size=g.numel())
-    grad_ad, jac_ad, hess_ad = (np.asarray(ca.densify(m)) for m in ad(w0, lf0, lg0))
-    opts = tr.options
-    grad = np.asarray(opts["grad_f"](w0, [])[1]).ravel()
-    jac = np.asarray(ca.densify(opts["jac_g"](w0, [])[1]))
-    hess = np.asarray(ca.densify(opts["hess_lag"](w0, [], lf0, lg0)))
-    assert np.allclose(grad, grad_ad.ravel(), rtol=1e-12, atol=1e-12)
-    assert np.allclose(jac, jac_ad, rtol=1e-12, atol=1e-12)
-    assert np.allclose(hess, hess_ad, rtol=1e-12, atol=1e-11)
+    w0 = rng.uniform(0.2, 1.0, tr.nlp["x"].numel())
+    lf0, lg0 = 0.7, rng.normal(size=tr.nlp["g"].numel())
+    cases.assert_structured_derivatives_equal_ad(tr, w0, lf0, lg0)
 
 
 def test_the_three_layouts_of_one_problem_give_one_solution():
