@@ -53,7 +53,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from flexmotion.errors import ConfigError
-from flexmotion.ocp import collocation
+from flexmotion.ocp import collocation, compiled
 from flexmotion.ocp.layout import Layout, Scales
 from flexmotion.ocp.mesh import Mesh
 from flexmotion.ocp.problem import Explicit, Problem, _as_list
@@ -74,7 +74,10 @@ PER_POINT_OPTIONS: dict = {}
 # problem structure shares one compiled copy (_COMPILED, keyed on the per-point function).
 # Only NLPs whose Hessian is worth it are compiled (points × Hessian instructions above
 # JIT_MIN_WORK, ~5 ms per evaluation in the virtual machine): the paper's 6 × 10 mesh (0.8 M)
-# solves in 0.5 s, less than the compiler takes.
+# solves in 0.5 s, less than the compiler takes. The library is cached on disk (one compile
+# per machine) and can be compiled in the background while a smaller mesh solves
+# (flexmotion.ocp.compiled, ``compile_derivatives``).
+COMPILE_DERIVATIVES = ("auto", "prefetch", "never")
 JIT_FLAGS = ("-O0",)
 JIT_MIN_WORK = 1_000_000
 COMPILER = shutil.which("gcc") or shutil.which("cc")
@@ -315,6 +318,7 @@ def transcribe(
     threads: int = 1,
     objective_scale: float | None = None,
     state_derivatives: Literal["auto", "lifted", "eliminated"] = "auto",
+    compile_derivatives: Literal["auto", "prefetch", "never"] = "auto",
 ) -> Transcription:
     """Build the NLP of ``problem`` on ``mesh``.
 
@@ -338,6 +342,14 @@ def transcribe(
         Whether the state derivatives V are NLP variables. "auto": for implicit dynamics and
         for explicit dynamics nonlinear in the states; "lifted" / "eliminated" force it for
         explicit dynamics (implicit dynamics are always lifted).
+    compile_derivatives : {"auto", "prefetch", "never"}
+        With ``derivatives="structured"``: when the per-point Jacobian and Hessian run as C.
+        "auto": compiled (or loaded from the disk cache of :mod:`flexmotion.ocp.compiled`)
+        when points × Hessian instructions exceed ``JIT_MIN_WORK``, and loaded from the disk
+        cache on smaller meshes when a library is there already; "prefetch": the same, and a
+        smaller mesh without a cached library starts compiling it in the background (gcc in
+        a subprocess) for a later, larger mesh, which waits for it; "never": CasADi's
+        virtual machine. Without a C compiler all three run the virtual machine.
 
     Returns
     -------
@@ -354,6 +366,11 @@ def transcribe(
     if state_derivatives not in STATE_DERIVATIVES:
         raise ConfigError(
             f"`state_derivatives` must be one of {STATE_DERIVATIVES}, got {state_derivatives!r}"
+        )
+    if compile_derivatives not in COMPILE_DERIVATIVES:
+        raise ConfigError(
+            f"`compile_derivatives` must be one of {COMPILE_DERIVATIVES}, "
+            f"got {compile_derivatives!r}"
         )
     user = _user_functions(problem)
     if user.rhs is None and state_derivatives == "eliminated":
@@ -479,7 +496,8 @@ def transcribe(
         options = {"expand": bool(expand)}
     else:
         options = _structured_derivatives(
-            layout, phi_fun, bnd_fun, zidx, bidx, kconst, dmat, n_phi, nb, nlp, threads
+            layout, phi_fun, bnd_fun, zidx, bidx, kconst, dmat, n_phi, nb, nlp, threads,
+            compile_derivatives,
         )
     return Transcription(
         problem.structure(),
@@ -548,13 +566,18 @@ def _mapped(fun: ca.Function, n: int, threads: int) -> ca.Function:
     return fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
 
 
-def _per_point_derivatives(phi_fun: ca.Function, n_points: int) -> tuple[ca.Function, ...]:
+def _per_point_derivatives(
+    phi_fun: ca.Function, n_points: int, mode: str = "auto"
+) -> tuple[ca.Function, ...]:
     """Per-point Jacobian of (Φ, objective), objective gradient and Lagrangian Hessian.
 
     Functions of (z, [k; c]) (and, for the Hessian, the point's multipliers and the objective
     weight), cached on ``phi_fun``: the scales are inputs, so all meshes and moves of one
-    problem structure share them. The Jacobian and Hessian are compiled (once) when a C
-    compiler is available and ``n_points`` × Hessian instructions exceeds ``JIT_MIN_WORK``.
+    problem structure share them. The Jacobian and Hessian run compiled (one library, built
+    once per machine, :mod:`flexmotion.ocp.compiled`) when a C compiler is available and
+    ``n_points`` × Hessian instructions exceeds ``JIT_MIN_WORK``, or when a smaller mesh
+    finds the library cached or compiled already; ``mode`` is ``compile_derivatives`` of
+    :func:`transcribe`.
     """
     key = phi_fun.serialize()
     entry = _COMPILED.get(key)
@@ -568,40 +591,30 @@ def _per_point_derivatives(phi_fun: ca.Function, n_points: int) -> tuple[ca.Func
             "grad": ca.Function("grad_pt", [z, kst], [ca.jacobian(obj, z)], PER_POINT_OPTIONS),
             "jac": ca.Function("jac_pt", [z, kst], [jac], PER_POINT_OPTIONS),
             "hess": ca.Function("hess_pt", [z, kst, lam_pt, lam_f], [hess], PER_POINT_OPTIONS),
-            "compiled": None,
         }
+        entry["library"] = compiled.Library((entry["jac"], entry["hess"]))
         _COMPILED[key] = entry
         while len(_COMPILED) > COMPILED_CACHE_SIZE:
             _COMPILED.popitem(last=False)
     _COMPILED.move_to_end(key)
     jac_pt, hess_pt = entry["jac"], entry["hess"]
-    worth = n_points * hess_pt.n_instructions() > JIT_MIN_WORK
-    if entry["compiled"] is None and worth and COMPILER is not None:
-        jit = {
-            **PER_POINT_OPTIONS,
-            "jit": True,
-            "compiler": "shell",
-            "jit_options": {"compiler": COMPILER, "flags": list(JIT_FLAGS), "verbose": False},
-        }
-        try:
-            entry["compiled"] = tuple(
-                ca.Function(f.name(), f.sx_in(), f.call(f.sx_in()), jit) for f in (jac_pt, hess_pt)
-            )
-        except RuntimeError:  # the compiler failed: CasADi's virtual machine evaluates them
-            entry["compiled"] = ()
-    if worth and entry["compiled"]:
-        jac_pt, hess_pt = entry["compiled"]
+    if mode != "never":
+        worth = n_points * hess_pt.n_instructions() > JIT_MIN_WORK
+        library = entry["library"].functions(
+            worth=worth, prefetch=mode == "prefetch", compiler=COMPILER, flags=JIT_FLAGS
+        )
+        jac_pt, hess_pt = library or (jac_pt, hess_pt)
     return jac_pt, entry["grad"], hess_pt
 
 
 def _structured_derivatives(
-    layout, phi_fun, bnd_fun, zidx, bidx, kconst, dmat, n_phi, nb, nlp, threads
+    layout, phi_fun, bnd_fun, zidx, bidx, kconst, dmat, n_phi, nb, nlp, threads, compile_mode
 ):
     """Custom grad_f, jac_g and hess_lag from per-point derivative Functions."""
     n_pts, n_w = layout.n_points, layout.size
     n_g = n_phi * n_pts + nb
     nx = layout.n_x
-    jac_pt, grad_pt, hess_pt = _per_point_derivatives(phi_fun, n_pts)
+    jac_pt, grad_pt, hess_pt = _per_point_derivatives(phi_fun, n_pts, compile_mode)
     lam_f = ca.SX.sym("lam_f")
     zb = bnd_fun.sx_in(0)
     bnd = bnd_fun(zb)

@@ -1,0 +1,486 @@
+"""Per-point derivative Functions compiled to C once per machine, in the background if asked.
+
+Why this module exists: the refined paper case needs the per-point Jacobian and Hessian in C
+(the Hessian over ~470 points takes ~7 ms compiled at -O0 against ~36 ms in CasADi's virtual
+machine), and gcc takes 0.6–0.9 s to compile them. CasADi's ``jit`` option compiles again in
+every new Python process, on the calling thread, and leaves its object files in the working
+directory. Here the C source is generated in-process with :class:`casadi.CodeGenerator`
+(~35 ms), compiled by our own ``gcc <flags> -shared -fPIC`` subprocess, and the shared object
+kept in a cache directory under a hash of everything that fixes the binary, so that
+
+- a second process loads the cached file (~1 ms) instead of compiling;
+- the compile can run while the caller does something else: CasADi calls hold the GIL, so a
+  Python thread around ``jit`` would not overlap with IPOPT, while a ``subprocess.Popen`` gcc
+  runs on another core (:func:`start_compile`, collected by :meth:`BackgroundCompile.result`).
+
+The cache directory is ``FLEXMOTION_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/flexmotion``,
+else ``~/.cache/flexmotion`` (:func:`cache_directory`). The key hashes the Functions'
+serialisation, the CasADi version, the compiler's path and ``--version``, the flags and the
+platform. gcc writes to a temporary name in the cache directory, which :func:`os.replace`
+moves onto the final name: two processes compiling at once both end with a valid file, and a
+crash never leaves a half-written library under the final name. Nothing here may fail a
+solve: an unwritable cache directory falls back to a temporary directory of this process, a
+missing or failing compiler to ``None`` (the caller keeps CasADi's virtual machine), and a
+cached file that does not load or does not match the Functions it should hold is compiled
+again, once.
+"""
+
+from __future__ import annotations
+
+import atexit
+import functools
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+__all__ = [
+    "CACHE_ENV",
+    "BackgroundCompile",
+    "Library",
+    "cache_directory",
+    "cache_key",
+    "clear_disk_cache",
+    "load_cached",
+    "start_compile",
+]
+
+CACHE_ENV = "FLEXMOTION_CACHE_DIR"  # Environment variable naming the cache directory.
+SHARED_FLAGS = ("-shared", "-fPIC")  # Make gcc build a loadable shared object.
+LINK_FLAGS = ("-lm",)  # The generated code calls sin, cos, sqrt, …
+SUFFIX = ".so"  # Final name of a cached library: <key>.so.
+KEY_VERSION = "flexmotion-compiled-1"  # Bump to invalidate every cached file.
+VERSION_TIMEOUT = 10.0  # Seconds allowed for `compiler --version`.
+STALE_AGE = 86_400.0  # Temporary files older than this (s) were left by a crash: removed.
+CHECK_RTOL = 1e-10  # Loaded library against the Functions at one point (same operations).
+# Appended to every cached library: this tag and the SHA-256 of the bytes before it. The
+# dynamic loader ignores bytes after the ELF image; a truncated library would not fail to
+# load but kill the process (SIGBUS), so integrity is checked before dlopen.
+SEAL_TAG = b"flexmotion-sha256:"
+SEAL_SIZE = len(SEAL_TAG) + 32
+
+_PROCESS_DIR: list[Path] = []  # this process's fallback directory, made on first use
+_PENDING: set[BackgroundCompile] = set()  # started, not collected: finished or killed at exit
+_WARNED: set[str] = set()
+
+
+def cache_directory() -> Path:
+    """The directory of the compiled libraries (which need not exist yet).
+
+    Returns
+    -------
+    Path
+        ``$FLEXMOTION_CACHE_DIR`` if set and not empty, else ``$XDG_CACHE_HOME/flexmotion``,
+        else ``~/.cache/flexmotion``.
+    """
+    configured = os.environ.get(CACHE_ENV)
+    if configured:
+        return Path(configured).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "flexmotion"
+
+
+def clear_disk_cache() -> int:
+    """Delete the compiled libraries in :func:`cache_directory`; returns how many."""
+    directory = cache_directory()
+    removed = 0
+    for path in directory.glob(f"*{SUFFIX}") if directory.is_dir() else ():
+        try:
+            path.unlink()
+            removed += 1
+        except OSError:
+            pass
+    return removed
+
+
+@functools.cache
+def _compiler_version(compiler: str) -> str | None:
+    """``compiler --version`` (first line kept whole), or None if it does not run."""
+    try:
+        run = subprocess.run(
+            [compiler, "--version"], capture_output=True, text=True, timeout=VERSION_TIMEOUT
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return run.stdout if run.returncode == 0 else None
+
+
+def cache_key(functions: Sequence[ca.Function], *, compiler: str, flags: Sequence[str]) -> str:
+    """Hash of everything that fixes the compiled library of ``functions``.
+
+    Parameters
+    ----------
+    functions : sequence of casadi.Function
+        SX Functions with distinct names (one library holds them all).
+    compiler : str
+        Path of the C compiler.
+    flags : sequence of str
+        Compiler flags (besides ``-shared -fPIC``).
+
+    Returns
+    -------
+    str
+        Hex SHA-256 digest; empty if the compiler does not run (nothing can be compiled).
+    """
+    version = _compiler_version(compiler)
+    if version is None:
+        return ""
+    digest = hashlib.sha256()
+    parts = [
+        KEY_VERSION,
+        ca.__version__,
+        os.path.realpath(compiler),
+        version,
+        *flags,
+        *SHARED_FLAGS,
+        *LINK_FLAGS,
+        platform.system(),
+        platform.machine(),
+        sys.byteorder,
+    ]
+    for part in parts:
+        digest.update(part.encode() + b"\0")
+    for f in functions:
+        digest.update(f.serialize().encode() + b"\0")
+    return digest.hexdigest()
+
+
+def _process_directory() -> Path:
+    """A private temporary directory of this process (removed at exit)."""
+    if not _PROCESS_DIR:
+        path = Path(tempfile.mkdtemp(prefix="flexmotion-compiled-"))
+        atexit.register(shutil.rmtree, path, ignore_errors=True)
+        _PROCESS_DIR.append(path)
+    return _PROCESS_DIR[0]
+
+
+def _warn_once(reason: str, message: str) -> None:
+    if reason not in _WARNED:
+        _WARNED.add(reason)
+        warnings.warn(message, RuntimeWarning, stacklevel=3)
+
+
+def _probe_point(f: ca.Function) -> list[np.ndarray]:
+    """Deterministic inputs of f, away from 0 and 1 (where special cases hide)."""
+    return [
+        0.3 + 0.55 * np.abs(np.sin(1.0 + np.arange(f.numel_in(i)) * 0.7 + i))
+        for i in range(f.n_in())
+    ]
+
+
+def _matches(loaded: ca.Function, reference: ca.Function) -> bool:
+    """Same signature, sparsity and values at one point as the Function it was compiled from."""
+    if (loaded.n_in(), loaded.n_out()) != (reference.n_in(), reference.n_out()):
+        return False
+    for i in range(reference.n_in()):
+        if loaded.sparsity_in(i) != reference.sparsity_in(i):
+            return False
+    for i in range(reference.n_out()):
+        if loaded.sparsity_out(i) != reference.sparsity_out(i):
+            return False
+    point = _probe_point(reference)
+    got, want = loaded.call(point), reference.call(point)
+    return all(
+        np.allclose(np.asarray(a), np.asarray(b), rtol=CHECK_RTOL, atol=CHECK_RTOL, equal_nan=True)
+        for a, b in zip(got, want, strict=True)
+    )
+
+
+def _seal(path: Path) -> None:
+    """Append SEAL_TAG and the SHA-256 of the file's bytes to it."""
+    digest = hashlib.sha256(path.read_bytes()).digest()
+    with open(path, "ab") as handle:
+        handle.write(SEAL_TAG + digest)
+
+
+def _intact(path: Path) -> bool:
+    """Whether the file ends with a seal that matches the bytes before it."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return False
+    body, seal = data[:-SEAL_SIZE], data[-SEAL_SIZE:]
+    return (
+        len(data) > SEAL_SIZE
+        and seal[: len(SEAL_TAG)] == SEAL_TAG
+        and hashlib.sha256(body).digest() == seal[len(SEAL_TAG) :]
+    )
+
+
+def _load(path: Path, functions: Sequence[ca.Function]) -> tuple[ca.Function, ...] | None:
+    """The Functions from the library at ``path``, or None if it is damaged, does not load or
+    does not match them."""
+    if not _intact(path):
+        return None
+    try:
+        loaded = tuple(ca.external(f.name(), str(path)) for f in functions)
+    except RuntimeError:
+        return None
+    if all(_matches(g, f) for g, f in zip(loaded, functions, strict=True)):
+        return loaded
+    return None
+
+
+def load_cached(functions: Sequence[ca.Function], key: str) -> tuple[ca.Function, ...] | None:
+    """The compiled ``functions`` if a valid library for ``key`` is cached, else None.
+
+    Looks in :func:`cache_directory`, then in this process's fallback directory; compiles
+    nothing (a file that does not load is left for :func:`start_compile` to replace).
+    """
+    if not key:
+        return None
+    directories = [cache_directory(), *_PROCESS_DIR]
+    for directory in directories:
+        path = directory / f"{key}{SUFFIX}"
+        if path.is_file():
+            loaded = _load(path, functions)
+            if loaded is not None:
+                return loaded
+    return None
+
+
+def _launch(command: list[str]) -> subprocess.Popen:
+    """Start the compiler (the one place that does; tests count the calls)."""
+    return subprocess.Popen(
+        command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+
+
+def _remove_stale(directory: Path) -> None:
+    """Delete temporary files that a crashed compile left (hidden, older than STALE_AGE)."""
+    now = time.time()
+    for path in directory.glob(".*.tmp*"):
+        try:
+            if now - path.stat().st_mtime > STALE_AGE:
+                path.unlink()
+        except OSError:
+            pass
+
+
+def _unlink(*paths: Path | None) -> None:
+    for path in paths:
+        if path is not None:
+            try:
+                path.unlink()
+            except OSError:
+                pass
+
+
+class BackgroundCompile:
+    """A compile of per-point Functions started by :func:`start_compile`.
+
+    :meth:`result` waits for the compiler, moves its library onto the cache's final name and
+    loads it; :meth:`done` says whether waiting would block. A handle that found the library
+    already cached, or that could not start a compiler, is done from the start.
+    """
+
+    def __init__(self, functions: Sequence[ca.Function], *, key: str, compiler: str,
+                 flags: Sequence[str]):
+        self._functions = tuple(functions)
+        self._key, self._compiler, self._flags = key, compiler, tuple(flags)
+        self._process: subprocess.Popen | None = None
+        self._source: Path | None = None
+        self._output: Path | None = None
+        self._final: Path | None = None
+        self._result: tuple[ca.Function, ...] | None = None
+        self._finished = not key
+        self._retried = False
+        self.elapsed = 0.0  # seconds from start to collection (compile, or load, time)
+        self._started = time.perf_counter()
+        if key:
+            self._result = load_cached(self._functions, key)
+            if self._result is not None:
+                self._finish()
+            else:
+                self._start()
+
+    def _start(self) -> None:
+        """Write the C source and start gcc on it, in the cache directory if writable."""
+        source = ca.CodeGenerator(f"fm_{self._key[:16]}.c")
+        for f in self._functions:
+            source.add(f)
+        text = source.dump()
+        for fallback in (False, True):
+            try:
+                directory = _process_directory() if fallback else cache_directory()
+                directory.mkdir(parents=True, exist_ok=True)
+                _remove_stale(directory)
+                fd, c_path = tempfile.mkstemp(prefix=f".{self._key[:16]}-", suffix=".tmp.c",
+                                              dir=directory)
+                self._source = Path(c_path)
+                with os.fdopen(fd, "w") as handle:
+                    handle.write(text)
+                fd, so_path = tempfile.mkstemp(prefix=f".{self._key[:16]}-",
+                                               suffix=".tmp.so", dir=directory)
+                os.close(fd)
+            except OSError:
+                self._cleanup()
+                continue
+            if fallback:
+                _warn_once("directory", f"the compiled-derivative cache {cache_directory()} "
+                           f"is not writable: compiling into {directory} (this process only)")
+            self._output = Path(so_path)
+            self._final = directory / f"{self._key}{SUFFIX}"
+            command = [self._compiler, *self._flags, *SHARED_FLAGS, "-o", so_path, c_path,
+                       *LINK_FLAGS]
+            try:
+                self._process = _launch(command)
+            except OSError:
+                break
+            _PENDING.add(self)
+            return
+        self._cleanup()
+        self._finish()
+
+    def _cleanup(self) -> None:
+        _unlink(self._source, self._output)
+        self._source = self._output = None
+
+    def _finish(self) -> None:
+        self._finished = True
+        self.elapsed = time.perf_counter() - self._started
+        _PENDING.discard(self)
+
+    def done(self) -> bool:
+        """True when :meth:`result` would not wait for the compiler."""
+        return self._finished or (self._process is not None and self._process.poll() is not None)
+
+    def result(self) -> tuple[ca.Function, ...] | None:
+        """The compiled Functions (in the order given), or None if they cannot be compiled.
+
+        Waits for the compiler if it still runs. None means: use the Functions as they are
+        (CasADi's virtual machine).
+        """
+        while not self._finished:
+            _, stderr = self._process.communicate()
+            ok = self._process.returncode == 0
+            if ok:
+                try:
+                    _seal(self._output)
+                    os.replace(self._output, self._final)
+                    self._output = None
+                except OSError:
+                    ok = False
+            self._cleanup()
+            if not ok:
+                tail = stderr.decode(errors="replace").strip()[-500:]
+                _warn_once("compile", f"compiling the per-point derivatives failed "
+                           f"({self._compiler}): {tail or 'no message'}; CasADi's virtual "
+                           "machine evaluates them instead")
+                self._finish()
+                break
+            self._result = _load(self._final, self._functions)
+            if self._result is None and not self._retried:
+                # the library under the final name does not load or does not match: compile
+                # once more (another process may have replaced it meanwhile, or a disk fault)
+                self._retried = True
+                _warn_once("corrupt", f"{self._final} does not load or does not hold the "
+                           "expected functions: compiling it again")
+                _unlink(self._final)
+                self._start()
+            else:
+                self._finish()
+        return self._result
+
+    def _abandon(self) -> None:
+        """At exit: keep a finished library for the next process, else stop the compiler."""
+        if self._process is not None and self._process.poll() is None:
+            self._process.kill()
+            self._process.wait()
+        elif self._process is not None and self._process.returncode == 0 and self._output:
+            try:
+                _seal(self._output)
+                os.replace(self._output, self._final)
+                self._output = None
+            except OSError:
+                pass
+        self._cleanup()
+
+
+def start_compile(functions: Sequence[ca.Function], *, compiler: str | None,
+                  flags: Sequence[str], key: str | None = None) -> BackgroundCompile:
+    """Start compiling ``functions`` into one cached library, without waiting.
+
+    Parameters
+    ----------
+    functions : sequence of casadi.Function
+        SX Functions with distinct names.
+    compiler : str or None
+        Path of the C compiler; None gives a handle whose result is None.
+    flags : sequence of str
+        Compiler flags, e.g. ``("-O0",)``.
+    key : str, optional
+        :func:`cache_key` of these arguments, if already computed.
+
+    Returns
+    -------
+    BackgroundCompile
+        Already done if the library was cached (or no compiler runs); call
+        :meth:`BackgroundCompile.result` to wait for it and load it.
+    """
+    if compiler is None:
+        key = ""
+    elif key is None:
+        key = cache_key(functions, compiler=compiler, flags=flags)
+    return BackgroundCompile(functions, key=key, compiler=compiler or "", flags=flags)
+
+
+@atexit.register
+def _abandon_pending() -> None:
+    for pending in list(_PENDING):
+        pending._abandon()
+
+
+class Library:
+    """The compiled copy of one tuple of per-point Functions, as far as it has got.
+
+    ``transcription`` keeps one per problem structure. :meth:`functions` returns the compiled
+    Functions when they are wanted and can be had, else None (use the originals).
+    """
+
+    def __init__(self, functions: Sequence[ca.Function]):
+        self.originals = tuple(functions)
+        self.compiled: tuple[ca.Function, ...] | None = None  # () once they cannot be
+        self.pending: BackgroundCompile | None = None
+        self._key: str | None = None
+
+    def functions(self, *, worth: bool, prefetch: bool, compiler: str | None,
+                  flags: Sequence[str]) -> tuple[ca.Function, ...] | None:
+        """The compiled Functions, or None.
+
+        Parameters
+        ----------
+        worth : bool
+            Compile now (or wait for a background compile) if nothing is cached.
+        prefetch : bool
+            If not ``worth`` and nothing is cached: start a background compile, return None.
+        compiler : str or None
+            Path of the C compiler (None: nothing is compiled or loaded).
+        flags : sequence of str
+        """
+        if self.compiled is None and compiler is not None:
+            if self._key is None:
+                self._key = cache_key(self.originals, compiler=compiler, flags=flags)
+            pending = self.pending
+            if worth or (pending is not None and pending.done()):
+                if pending is None:
+                    pending = start_compile(self.originals, compiler=compiler, flags=flags,
+                                            key=self._key)
+                self.compiled, self.pending = pending.result() or (), None
+            elif pending is None:
+                self.compiled = load_cached(self.originals, self._key)
+                if self.compiled is None and prefetch:
+                    self.pending = start_compile(self.originals, compiler=compiler,
+                                                 flags=flags, key=self._key)
+        return self.compiled or None
