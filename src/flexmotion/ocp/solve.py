@@ -318,6 +318,12 @@ class Solver:
         Whether the state derivatives are NLP variables (see
         :func:`flexmotion.ocp.transcription.transcribe`): "auto" lifts them for implicit
         dynamics and explicit dynamics nonlinear in the states, else writes the Radau defects.
+    compile_derivatives : {"auto", "prefetch", "never"}
+        When the per-point Jacobian and Hessian run as compiled C (see
+        :func:`flexmotion.ocp.transcription.transcribe`): "auto" on meshes large enough to
+        be worth it (the library cached on disk, compiled once per machine); "prefetch" also
+        starts compiling in the background on a smaller mesh, for the larger meshes that
+        follow (mesh refinement); "never" keeps CasADi's virtual machine.
     """
 
     def __init__(
@@ -337,6 +343,7 @@ class Solver:
         max_wall_time: float | None = None,
         ipopt_options: Mapping | None = None,
         state_derivatives: Literal["auto", "lifted", "eliminated"] = "auto",
+        compile_derivatives: Literal["auto", "prefetch", "never"] = "auto",
     ):
         if max_wall_time is not None and (
             isinstance(max_wall_time, bool)
@@ -377,6 +384,7 @@ class Solver:
             threads=threads,
             objective_scale=objective_scale,
             state_derivatives=state_derivatives,
+            compile_derivatives=compile_derivatives,
         )
         ipopt = {
             "print_level": 5 if verbose else 0,
@@ -558,6 +566,7 @@ def solve(
     ipopt_options: Mapping | None = None,
     reuse: bool = True,
     state_derivatives: Literal["auto", "lifted", "eliminated"] = "auto",
+    compile_derivatives: Literal["auto", "prefetch", "never"] = "auto",
 ) -> Solution:
     """Transcribe, build and solve in one call (see :class:`Solver` for the options).
 
@@ -579,6 +588,7 @@ def solve(
         max_wall_time,
         tuple(sorted((str(k), repr(v)) for k, v in dict(ipopt_options or {}).items())),
         state_derivatives,
+        compile_derivatives,
     )
     solver = _CACHE.get(key) if reuse else None
     if solver is None:
@@ -597,6 +607,7 @@ def solve(
             max_wall_time=max_wall_time,
             ipopt_options=ipopt_options,
             state_derivatives=state_derivatives,
+            compile_derivatives=compile_derivatives,
         )
         if reuse:
             _CACHE[key] = solver
