@@ -1,6 +1,10 @@
-"""The per-point derivative Functions shared between meshes and scales (compiled once)."""
+"""The per-point derivative Functions shared between meshes and scales, compiled once per
+machine into a disk cache (every test has its own cache directory), and in the background."""
 
 from __future__ import annotations
+
+import gc
+import os
 
 import casadi as ca
 import numpy as np
@@ -8,9 +12,30 @@ import ocp_cases as cases
 import pytest
 
 from flexmotion import ocp
-from flexmotion.ocp import transcription
+from flexmotion.errors import ConfigError
+from flexmotion.ocp import compiled, transcription
 from flexmotion.ocp.solve import Guess, initial_guess
 from flexmotion.ocp.transcription import transcribe
+
+TOL = 1e-10  # IPOPT tolerance of the solves compared here
+
+
+@pytest.fixture(autouse=True)
+def _own_cache(tmp_path, monkeypatch):
+    """A fresh disk cache and in-memory cache per test; counts the compiler launches."""
+    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setattr(compiled, "_PROCESS_DIR", [])  # the fallback of the unwritable cache
+    transcription._COMPILED.clear()
+    launches = []
+    launch = compiled._launch
+
+    def counting(command):
+        launches.append(command)
+        return launch(command)
+
+    monkeypatch.setattr(compiled, "_launch", counting)
+    yield launches
+    transcription._COMPILED.clear()
 
 
 def _rhs(x, u, t, p):
@@ -77,7 +102,7 @@ def test_compiled_and_interpreted_per_point_functions_solve_alike(monkeypatch):
     transcription._COMPILED.clear()
     compiled = ocp.solve(problem, mesh, reuse=False, tolerance=1e-10)
     assert transcription._COMPILED and all(
-        e["compiled"] for e in transcription._COMPILED.values())
+        e["library"].compiled for e in transcription._COMPILED.values())
     monkeypatch.setattr(transcription, "COMPILER", None)
     transcription._COMPILED.clear()
     interpreted = ocp.solve(problem, mesh, reuse=False, tolerance=1e-10)
@@ -86,3 +111,177 @@ def test_compiled_and_interpreted_per_point_functions_solve_alike(monkeypatch):
     assert compiled.iterations == interpreted.iterations
     assert compiled.objective == pytest.approx(interpreted.objective, rel=1e-10)
     assert np.allclose(compiled.x, interpreted.x, atol=1e-9)
+
+
+# -- the disk cache and the background compile --------------------------------------------------
+def _library() -> compiled.Library:
+    (entry,) = transcription._COMPILED.values()
+    return entry["library"]
+
+
+def _evaluators(tr) -> set[str]:
+    """Classes of the per-point Jacobian and Hessian inside the NLP's derivative Functions:
+    {"External"} when compiled code runs, {"SXFunction"} in CasADi's virtual machine."""
+    found = {
+        f.name(): f.class_name()
+        for name in ("jac_g", "hess_lag")
+        for f in tr.options[name].find_functions()
+    }
+    return {found["jac_pt"], found["hess_pt"]}
+
+
+def _assert_exact(tr) -> None:
+    rng = np.random.default_rng(5)
+    w0 = rng.uniform(0.2, 1.0, tr.layout.size)
+    cases.assert_structured_derivatives_equal_ad(tr, w0, 0.7, rng.normal(size=tr.nlp["g"].numel()))
+
+
+def _cache_files(directory) -> list:
+    return sorted(p.name for p in directory.iterdir()) if directory.is_dir() else []
+
+
+def _transcribe(problem, mesh, **options):
+    return transcribe(problem, mesh, guess=initial_guess(problem, mesh), **options)
+
+
+def test_a_new_process_loads_the_cached_library_without_compiling(_own_cache, tmp_path,
+                                                                  monkeypatch):
+    problem, cache = _problem(), tmp_path / "cache"
+    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
+    first = _transcribe(problem, ocp.Mesh.uniform(3, 4))
+    assert len(_own_cache) == 1 and _evaluators(first) == {"External"}
+    (name,) = _cache_files(cache)  # the library alone: no temporaries left
+    assert name.endswith(compiled.SUFFIX)
+    # a new process: nothing in memory, the library on disk
+    transcription._COMPILED.clear()
+    second = _transcribe(problem, ocp.Mesh.from_breakpoints([0.0, 0.3, 1.0], [6, 4]))
+    assert len(_own_cache) == 1 and _evaluators(second) == {"External"}
+    _assert_exact(second)
+    # a mesh too small to be worth compiling still takes a library that is there already;
+    # "never" does not
+    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 10**12)
+    transcription._COMPILED.clear()
+    assert _evaluators(_transcribe(problem, ocp.Mesh.uniform(2, 3))) == {"External"}
+    transcription._COMPILED.clear()
+    never = _transcribe(problem, ocp.Mesh.uniform(2, 3), compile_derivatives="never")
+    assert _evaluators(never) == {"SXFunction"} and len(_own_cache) == 1
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "other functions"])
+def test_a_damaged_cached_library_is_compiled_again(damage, _own_cache, tmp_path, monkeypatch):
+    problem, cache = _problem(), tmp_path / "cache"
+    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
+    monkeypatch.setattr(compiled, "_WARNED", set())
+    _transcribe(problem, ocp.Mesh.uniform(3, 4))
+    (path,) = cache.iterdir()
+    sound = path.read_bytes()
+    if damage == "other functions":  # a sound library of another problem's functions
+        transcription._COMPILED.clear()
+        _transcribe(cases.brachistochrone(), ocp.Mesh.uniform(3, 4))
+        (other,) = (p for p in cache.iterdir() if p != path)
+        bad = other.read_bytes()
+    else:  # a truncated library would kill the process in dlopen (SIGBUS) unless detected
+        bad = b"\x7fELF not a library" * 50 if damage == "garbage" else sound[: len(sound) // 2]
+    transcription._COMPILED.clear()  # a new process (which also unloads the library)
+    gc.collect()
+    # a new file under the name, as another process or a disk fault would leave it (writing
+    # into the loaded file itself would pull it from under this process)
+    damaged = path.with_name("damaged")
+    damaged.write_bytes(bad)
+    os.replace(damaged, path)
+    with pytest.warns(RuntimeWarning, match="compiled again"):
+        tr = _transcribe(problem, ocp.Mesh.uniform(3, 4))
+    assert len(_own_cache) == (3 if damage == "other functions" else 2)
+    assert _evaluators(tr) == {"External"}
+    _assert_exact(tr)
+    assert compiled._intact(path)
+
+
+def test_an_unwritable_cache_falls_back_to_a_temporary_directory(_own_cache, tmp_path,
+                                                                 monkeypatch):
+    blocker = tmp_path / "a file"
+    blocker.write_text("the cache directory cannot be made under a file (even as root)")
+    monkeypatch.setenv(compiled.CACHE_ENV, str(blocker / "cache"))
+    monkeypatch.setattr(compiled, "_WARNED", set())
+    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
+    problem, mesh = _problem(), ocp.Mesh.uniform(4, 5)
+    with pytest.warns(RuntimeWarning, match="not writable"):
+        solver = ocp.Solver(problem, mesh, tolerance=TOL)
+    assert _evaluators(solver.transcription) == {"External"} and len(_own_cache) == 1
+    result = solver.solve()
+    reference = ocp.Solver(problem, mesh, tolerance=TOL, compile_derivatives="never").solve()
+    assert result.success and reference.success
+    assert result.iterations == reference.iterations
+    assert result.objective == pytest.approx(reference.objective, rel=TOL)
+
+
+def test_a_failing_compiler_leaves_the_virtual_machine(_own_cache, tmp_path, monkeypatch):
+    fake = tmp_path / "fakecc"
+    fake.write_text('#!/bin/sh\nif [ "$1" = --version ]; then echo "fakecc 1.0"; exit 0; fi\n'
+                    'echo "fakecc: cannot compile" >&2\nexit 1\n')
+    fake.chmod(0o755)
+    monkeypatch.setattr(transcription, "COMPILER", str(fake))
+    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
+    monkeypatch.setattr(compiled, "_WARNED", set())
+    problem, mesh = _problem(), ocp.Mesh.uniform(4, 5)
+    with pytest.warns(RuntimeWarning, match="cannot compile"):
+        solver = ocp.Solver(problem, mesh, tolerance=TOL)
+    assert len(_own_cache) == 1 and _evaluators(solver.transcription) == {"SXFunction"}
+    assert _cache_files(tmp_path / "cache") == []  # its temporaries removed
+    result = solver.solve()
+    reference = ocp.Solver(problem, mesh, tolerance=TOL, compile_derivatives="never").solve()
+    assert result.success and result.objective == pytest.approx(reference.objective, rel=TOL)
+
+
+def test_background_blocking_and_concurrent_compiles_give_the_same_functions(
+        _own_cache, tmp_path, monkeypatch):
+    _transcribe(_problem(), ocp.Mesh.uniform(3, 4), compile_derivatives="never")
+    originals = _library().originals
+    options = {"compiler": transcription.COMPILER, "flags": transcription.JIT_FLAGS}
+    # two compiles of one library at once in one cache (as two processes would do)
+    first, second = (compiled.start_compile(originals, **options) for _ in range(2))
+    assert len(_own_cache) == 2
+    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path / "other"))
+    blocking = compiled.start_compile(originals, **options).result()
+    results = [first.result(), second.result()]
+    (name,) = _cache_files(tmp_path / "cache")
+    assert _cache_files(tmp_path / "other") == [name]
+    rng = np.random.default_rng(3)
+    for k, f in enumerate(originals):
+        args = [rng.uniform(-1.0, 1.0, f.sparsity_in(i).shape) for i in range(f.n_in())]
+        want = np.asarray(ca.densify(f(*args)))  # the virtual machine
+        for got in (blocking[k], *(r[k] for r in results)):
+            assert np.allclose(np.asarray(ca.densify(got(*args))), want, rtol=1e-13, atol=1e-13)
+
+
+def test_prefetch_on_a_small_mesh_serves_the_large_one(_own_cache, monkeypatch):
+    # 12 points are not worth compiling, 40 are: the small mesh's "prefetch" starts gcc, IPOPT
+    # solves the small mesh meanwhile, and the large mesh ("auto") takes the result.
+    problem, small, large = _problem(), ocp.Mesh.uniform(3, 4), ocp.Mesh.uniform(8, 5)
+    _transcribe(problem, small, compile_derivatives="never")
+    work = _library().originals[1].n_instructions()
+    threshold = work * (small.n_points + large.n_points) // 2
+    monkeypatch.setattr(transcription, "JIT_MIN_WORK", threshold)
+    transcription._COMPILED.clear()
+    prefetching = ocp.Solver(problem, small, tolerance=TOL, compile_derivatives="prefetch")
+    library = _library()
+    assert library.pending is not None and library.compiled is None and len(_own_cache) == 1
+    assert _evaluators(prefetching.transcription) == {"SXFunction"}
+    coarse = prefetching.solve()
+    assert coarse.success
+    fine = ocp.Solver(problem, large, guess=coarse, tolerance=TOL)
+    assert library.pending is None and library.compiled and len(_own_cache) == 1
+    assert _evaluators(fine.transcription) == {"External"}
+    _assert_exact(fine.transcription)
+    reference = ocp.Solver(problem, large, guess=coarse, tolerance=TOL,
+                           compile_derivatives="never")
+    assert _evaluators(reference.transcription) == {"SXFunction"}
+    result, expected = fine.solve(guess=coarse), reference.solve(guess=coarse)
+    assert result.success and result.iterations == expected.iterations
+    assert result.objective == pytest.approx(expected.objective, rel=TOL)
+
+
+def test_compile_derivatives_must_be_one_of_the_choices():
+    problem, mesh = _problem(), ocp.Mesh.uniform(2, 3)
+    with pytest.raises(ConfigError, match="`compile_derivatives` must be one of .*'sometimes'"):
+        _transcribe(problem, mesh, compile_derivatives="sometimes")
