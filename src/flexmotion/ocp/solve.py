@@ -32,6 +32,7 @@ from flexmotion.ocp.solution import (
     node_derivatives,
 )
 from flexmotion.ocp.transcription import Transcription, _guess_derivative, transcribe
+from flexmotion.ocp.transfer import transfer
 
 __all__ = ["Guess", "Progress", "Solver", "clear_cache", "initial_guess", "solve"]
 
@@ -52,6 +53,21 @@ WARM_START_OPTIONS = {
     "warm_start_mult_bound_push": 1e-6,
     "mu_strategy": "monotone",
     "mu_init": 1e-4,
+}
+# IPOPT restarted from a solution carried over from another mesh (flexmotion.ocp.transfer):
+# the barrier starts near its final value and the point is barely pushed off its bounds, so
+# the shared intervals stay at their optimum. On the refined paper case (465 and 467 points,
+# 74 % and 99 % of the intervals shared) 11 and 1 iterations instead of 21 and 19 from the
+# primal point alone; with the options above (μ = 1e-4) the 467-point mesh took 42 and ended
+# 2.6e-6 away in t_f, with 1e-8 pushes and μ 15 and 8.
+MESH_WARM_START_OPTIONS = {
+    **WARM_START_OPTIONS,
+    "warm_start_bound_push": 1e-9,
+    "warm_start_bound_frac": 1e-9,
+    "warm_start_slack_bound_push": 1e-9,
+    "warm_start_slack_bound_frac": 1e-9,
+    "warm_start_mult_bound_push": 1e-9,
+    "mu_init": 1e-11,
 }
 
 
@@ -423,24 +439,30 @@ class Solver:
                 f"`ipopt_options` {self._user_ipopt!r}: IPOPT rejected them "
                 f"({_ipopt_reason(str(exc))})"
             ) from None
-        self._warm_nlpsol = None
+        self._warm_nlpsols: dict = {}
         self.build_time = time.perf_counter() - start
         self._built_reported = False
 
-    def _warm_solver(self):
-        """The same NLP with IPOPT's warm-start options (built on first use, ~ms)."""
-        if self._warm_nlpsol is None:
+    def _warm_solver(self, kind: str = "same"):
+        """The same NLP with IPOPT's warm-start options (built on first use, ~ms).
+
+        ``kind`` "same": a restart from this NLP's own solution (``WARM_START_OPTIONS``);
+        "mesh": from one carried over from another mesh (``MESH_WARM_START_OPTIONS``).
+        """
+        if kind not in self._warm_nlpsols:
             opts = dict(self._opts)
             ipopt = dict(opts["ipopt"])
-            ipopt.update(WARM_START_OPTIONS)
+            ipopt.update(WARM_START_OPTIONS if kind == "same" else MESH_WARM_START_OPTIONS)
             ipopt.update(self._user_ipopt)
             opts["ipopt"] = ipopt
-            self._warm_nlpsol = ca.nlpsol(
-                "flexmotion_ocp_warm", "ipopt", self.transcription.nlp, opts
+            self._warm_nlpsols[kind] = ca.nlpsol(
+                f"flexmotion_ocp_warm_{kind}", "ipopt", self.transcription.nlp, opts
             )
-        return self._warm_nlpsol
+        return self._warm_nlpsols[kind]
 
-    def solve(self, problem: Problem | None = None, *, guess=None) -> Solution:
+    def solve(
+        self, problem: Problem | None = None, *, guess=None, multipliers: bool = False
+    ) -> Solution:
         """Solve ``problem`` (default: the one built for) without rebuilding.
 
         Parameters
@@ -450,6 +472,12 @@ class Solver:
         guess : None, Guess or Solution
             Default: the Solver's guess when ``problem`` is omitted, else the problem's
             default guess.
+        multipliers : bool
+            With ``guess`` a Solution on another mesh: start IPOPT from its primal-dual point
+            carried over by :func:`flexmotion.ocp.transfer.transfer` (the intervals both
+            meshes share unchanged, the others interpolated) at a small barrier parameter,
+            instead of from the interpolated primal point alone. Pays when most intervals are
+            shared (a late refinement step); ignored for other guesses.
 
         Returns
         -------
@@ -482,6 +510,10 @@ class Solver:
             v0 = _guess_derivative(self.mesh, g["x"], g["tf"] - g["t0"])
             w0 = tr.layout.pack(g["t0"], g["tf"], g["p"], g["x"], v0, g["u"]) / wscale
             nlpsol, args = self._nlpsol, {"x0": w0}
+            if multipliers and warm is not None:
+                w0, lam_x0, lam_g0, _ = transfer(warm, guess.mesh, tr, w0)
+                nlpsol = self._warm_solver("mesh")
+                args = {"x0": w0, "lam_x0": lam_x0, "lam_g0": lam_g0}
         if self._callback is not None:
             self._callback.bounds, self._callback.iteration = (lbg, ubg), -1
         start = time.perf_counter()
