@@ -26,6 +26,7 @@ import numpy as np
 
 from flexmotion import ocp
 from flexmotion.errors import ModelError
+from flexmotion.ocp.transfer import shared_intervals
 from flexmotion.planning.accuracy import DynamicsError, driving_errors
 from flexmotion.planning.config import (
     MeshOptions,
@@ -72,6 +73,12 @@ PLANNER_IPOPT = {"mumps_pivtol": 1e-3, "mumps_pivot_order": 0}
 #: within 4e-9 relative). No least-squares estimate of the constraint multipliers: IPOPT
 #: discarded it anyway (same iterates), and it cost one more factorisation per mesh (-4 %).
 REFINED_IPOPT = {"bound_mult_init_method": "mu-based", "constr_mult_init_max": 0.0}
+#: A refined mesh that keeps at least this fraction of the last mesh's intervals starts from
+#: the last solution's primal-dual point (:mod:`flexmotion.ocp.transfer`), else from its
+#: primal point alone. On the paper case the last two meshes keep 74 % and 99 % (11 and 1
+#: IPOPT iterations instead of 21 and 19); the first two keep 0 and 10 %, where the
+#: transferred multipliers cost iterations (34 and 29 instead of 16 and 19).
+SHARED_FOR_MULTIPLIERS = 0.5
 #: Re-centrings of the free final-time box when t_f ends on its lower end (within RTOL).
 TIME_BOX_ROUNDS = 4
 TIME_BOX_RTOL = 1e-6
@@ -508,12 +515,13 @@ class Planner:
                               solver=self.solver_options, rigid=True)
         return planner.plan(move, limits=limits, verify=False)
 
-    def _solve(self, mesh, problem, guess, history, timings, progress, kind="mesh"):
+    def _solve(self, mesh, problem, guess, history, timings, progress, kind="mesh",
+               multipliers=False):
         solver, build = self.solver(mesh, problem, guess)
         if build:
             progress(f"built NLP for {mesh.n_intervals} intervals / {mesh.n_points} points "
                      f"in {build:.2f} s")
-        solution = solver.solve(problem, guess=guess)
+        solution = solver.solve(problem, guess=guess, multipliers=multipliers)
         timings["build"] += build
         timings["solve"] += solution.solve_time
         history.append({"intervals": mesh.n_intervals, "points": mesh.n_points,
@@ -565,7 +573,13 @@ class Planner:
                                               jump=errors.jump, bracket=errors.bracket)
             if mesh.n_points > settings.max_points:
                 return solution, "point_budget"
-            new = self._solve(mesh, problem, solution, history, timings, progress)
+            shared = float(np.mean(shared_intervals(solution.mesh, mesh) >= 0))
+            new = None
+            if shared >= SHARED_FOR_MULTIPLIERS:
+                new = self._solve(mesh, problem, solution, history, timings, progress,
+                                  kind="mesh, primal-dual start", multipliers=True)
+            if new is None or not new.success:  # from the primal point alone
+                new = self._solve(mesh, problem, solution, history, timings, progress)
             if not new.success:
                 return solution, "nlp_failure"
             solution = new
