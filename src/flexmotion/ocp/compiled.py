@@ -247,6 +247,8 @@ def load_cached(functions: Sequence[ca.Function], key: str) -> tuple[ca.Function
             loaded = _load(path, functions)
             if loaded is not None:
                 return loaded
+            _warn_once("corrupt", f"{path} is damaged or does not hold the expected functions:"
+                       " it will be compiled again")
     return None
 
 
@@ -385,7 +387,7 @@ class BackgroundCompile:
                 # the library under the final name does not load or does not match: compile
                 # once more (another process may have replaced it meanwhile, or a disk fault)
                 self._retried = True
-                _warn_once("corrupt", f"{self._final} does not load or does not hold the "
+                _warn_once("reload", f"{self._final} does not load or does not hold the "
                            "expected functions: compiling it again")
                 _unlink(self._final)
                 self._start()
