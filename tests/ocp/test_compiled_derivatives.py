@@ -246,12 +246,8 @@ def test_background_blocking_and_concurrent_compiles_give_the_same_functions(
     results = [first.result(), second.result()]
     (name,) = _cache_files(tmp_path / "cache")
     assert _cache_files(tmp_path / "other") == [name]
-    rng = np.random.default_rng(3)
-    for k, f in enumerate(originals):
-        args = [rng.uniform(-1.0, 1.0, f.sparsity_in(i).shape) for i in range(f.n_in())]
-        want = np.asarray(ca.densify(f(*args)))  # the virtual machine
-        for got in (blocking[k], *(r[k] for r in results)):
-            assert np.allclose(np.asarray(ca.densify(got(*args))), want, rtol=1e-13, atol=1e-13)
+    for k, f in enumerate(originals):  # against the virtual machine
+        assert all(_same(got[k], f, _probe(f)) for got in (blocking, *results))
 
 
 def test_prefetch_on_a_small_mesh_serves_the_large_one(_own_cache, monkeypatch):
@@ -285,3 +281,37 @@ def test_compile_derivatives_must_be_one_of_the_choices():
     problem, mesh = _problem(), ocp.Mesh.uniform(2, 3)
     with pytest.raises(ConfigError, match="`compile_derivatives` must be one of .*'sometimes'"):
         _transcribe(problem, mesh, compile_derivatives="sometimes")
+
+
+def test_a_forked_process_does_not_collect_its_parents_compile(_own_cache, tmp_path):
+    # A child cannot wait for its parent's gcc (waitpid fails, and Popen would report success
+    # while gcc still writes): it takes the parent's library if finished, else compiles its own.
+    _transcribe(_problem(), ocp.Mesh.uniform(3, 4), compile_derivatives="never")
+    originals = _library().originals
+    pending = compiled.start_compile(originals, compiler=transcription.COMPILER,
+                                     flags=transcription.JIT_FLAGS)
+    args = [_probe(f) for f in originals]
+    pid = os.fork()
+    if pid == 0:  # the child: exit code 0 if its functions equal the virtual machine's
+        code = 1
+        try:
+            got = pending.result()
+            code = int(not all(_same(*c) for c in zip(got, originals, args, strict=True)))
+        finally:
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    got = pending.result()
+    assert all(_same(g, f, a) for g, f, a in zip(got, originals, args, strict=True))
+    (path,) = (tmp_path / "cache").iterdir()
+    assert compiled._intact(path)
+
+
+def _probe(f: ca.Function) -> list[np.ndarray]:
+    rng = np.random.default_rng(8)
+    return [rng.uniform(-1.0, 1.0, f.sparsity_in(i).shape) for i in range(f.n_in())]
+
+
+def _same(got: ca.Function, reference: ca.Function, args) -> bool:
+    want = np.asarray(ca.densify(reference(*args)))
+    return bool(np.allclose(np.asarray(ca.densify(got(*args))), want, rtol=1e-13, atol=1e-13))

@@ -18,11 +18,14 @@ else ``~/.cache/flexmotion`` (:func:`cache_directory`). The key hashes the Funct
 serialisation, the CasADi version, the compiler's path and ``--version``, the flags and the
 platform. gcc writes to a temporary name in the cache directory, which :func:`os.replace`
 moves onto the final name: two processes compiling at once both end with a valid file, and a
-crash never leaves a half-written library under the final name. Nothing here may fail a
-solve: an unwritable cache directory falls back to a temporary directory of this process, a
-missing or failing compiler to ``None`` (the caller keeps CasADi's virtual machine), and a
-cached file that does not load or does not match the Functions it should hold is compiled
-again, once.
+crash never leaves a half-written library under the final name. Every library ends with the
+SHA-256 of its bytes, checked before ``dlopen`` (which would not report a truncated library
+but die of SIGBUS), and the loaded Functions are compared with the symbolic ones (sparsity
+and one evaluation). Nothing here may fail a solve: an unwritable cache directory falls back
+to a temporary directory of this process, a missing or failing compiler to ``None`` (the
+caller keeps CasADi's virtual machine), and a cached file that is damaged or holds other
+Functions is compiled again. :class:`Library` is the state that ``transcription`` keeps per
+problem structure (compiled, being compiled in the background, or not compilable).
 """
 
 from __future__ import annotations
@@ -284,7 +287,14 @@ class BackgroundCompile:
 
     :meth:`result` waits for the compiler, moves its library onto the cache's final name and
     loads it; :meth:`done` says whether waiting would block. A handle that found the library
-    already cached, or that could not start a compiler, is done from the start.
+    already cached, or that could not start a compiler, is done from the start. A process
+    forked while the compiler ran does not own it: its :meth:`result` takes the cached library
+    if the parent has finished it, else compiles its own.
+
+    Attributes
+    ----------
+    elapsed : float
+        Seconds from the start to the collection (compile or load time; 0 until done).
     """
 
     def __init__(self, functions: Sequence[ca.Function], *, key: str, compiler: str,
@@ -298,8 +308,9 @@ class BackgroundCompile:
         self._result: tuple[ca.Function, ...] | None = None
         self._finished = not key
         self._retried = False
-        self.elapsed = 0.0  # seconds from start to collection (compile, or load, time)
+        self.elapsed = 0.0
         self._started = time.perf_counter()
+        self._owner = os.getpid()
         if key:
             self._result = load_cached(self._functions, key)
             if self._result is not None:
@@ -356,7 +367,9 @@ class BackgroundCompile:
 
     def done(self) -> bool:
         """True when :meth:`result` would not wait for the compiler."""
-        return self._finished or (self._process is not None and self._process.poll() is not None)
+        if self._finished or os.getpid() != self._owner:
+            return True
+        return self._process is not None and self._process.poll() is not None
 
     def result(self) -> tuple[ca.Function, ...] | None:
         """The compiled Functions (in the order given), or None if they cannot be compiled.
@@ -364,6 +377,13 @@ class BackgroundCompile:
         Waits for the compiler if it still runs. None means: use the Functions as they are
         (CasADi's virtual machine).
         """
+        if not self._finished and os.getpid() != self._owner:  # forked: the gcc is not ours
+            self._owner, self._source, self._output = os.getpid(), None, None
+            self._result = load_cached(self._functions, self._key)
+            if self._result is not None:
+                self._finish()
+            else:
+                self._start()
         while not self._finished:
             _, stderr = self._process.communicate()
             ok = self._process.returncode == 0
@@ -397,6 +417,8 @@ class BackgroundCompile:
 
     def _abandon(self) -> None:
         """At exit: keep a finished library for the next process, else stop the compiler."""
+        if os.getpid() != self._owner:
+            return
         if self._process is not None and self._process.poll() is None:
             self._process.kill()
             self._process.wait()
