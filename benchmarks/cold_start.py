@@ -36,6 +36,7 @@ from flexmotion.batch.config import MovesSpec  # noqa: E402
 from flexmotion.batch.moves import generate_moves  # noqa: E402
 from flexmotion.errors import ModelError  # noqa: E402
 from flexmotion.planning import MeshOptions, Move, SolverOptions, planner_for  # noqa: E402
+from flexmotion.planning import planner as planner_module  # noqa: E402
 from flexmotion.planning.diagnose import plan_with_retries  # noqa: E402
 from flexmotion.planning.verify import LIMIT_TOLERANCE, POSE_ERROR_TARGET  # noqa: E402
 from flexmotion.robots import reference_parameters  # noqa: E402
@@ -150,10 +151,15 @@ def main(argv=None) -> int:
     parser.add_argument("--degree", type=int, default=MeshOptions().degree)
     parser.add_argument("--refine", action="store_true",
                         help="refine to the default 1e-6 (the planner's default; slow)")
+    parser.add_argument("--no-dual-start", action="store_true",
+                        help="refined meshes start from the primal point only (the planner "
+                             "before its primal-dual start, for comparison)")
     parser.add_argument("--guesses", default="",
                         help="also solve from quintics of these factors × the estimate, e.g. "
                              "0.7,1.4,2 (no verification), and report the default's excess")
     args = parser.parse_args(argv)
+    if args.no_dual_start:
+        planner_module.SHARED_FOR_MULTIPLIERS = math.inf
     params, limits = reference_parameters()
     mesh = MeshOptions(intervals=args.intervals, degree=args.degree, refine=args.refine)
     solver = SolverOptions(max_iterations=args.max_iterations)

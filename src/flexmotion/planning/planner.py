@@ -322,11 +322,15 @@ class Planner:
         if mesh != start:
             iterations, refined = min(iterations, REFINED_MAX_ITERATIONS), REFINED_IPOPT
         ipopt = {**PLANNER_IPOPT, **refined, **dict(options.ipopt)}
+        # With refinement ahead, the starting mesh (too small to be worth compiling) starts
+        # compiling the per-point derivatives in the background for the refined meshes.
+        compile_derivatives = "prefetch" if self.mesh_options.refine else "auto"
         solver = ocp.Solver(problem, mesh, guess=guess, expand=self.expand,
                             tolerance=options.tolerance,
                             max_iterations=iterations,
                             verbose=self._verbose, ipopt_options=ipopt,
-                            callback=self._on_iteration)
+                            callback=self._on_iteration,
+                            compile_derivatives=compile_derivatives)
         self._solvers[mesh] = solver
         return solver, solver.build_time
 
