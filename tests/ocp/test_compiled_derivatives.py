@@ -165,6 +165,12 @@ def test_a_new_process_loads_the_cached_library_without_compiling(_own_cache, tm
     transcription._COMPILED.clear()
     never = _transcribe(problem, ocp.Mesh.uniform(2, 3), compile_derivatives="never")
     assert _evaluators(never) == {"SXFunction"} and len(_own_cache) == 1
+    # cleared, the cache compiles again
+    assert compiled.clear_disk_cache() == 1 and _cache_files(cache) == []
+    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
+    transcription._COMPILED.clear()
+    assert _evaluators(_transcribe(problem, ocp.Mesh.uniform(2, 3))) == {"External"}
+    assert len(_own_cache) == 2 and _cache_files(cache) == [name]
 
 
 @pytest.mark.parametrize("damage", ["garbage", "truncated", "other functions"])

@@ -95,10 +95,16 @@ def cache_directory() -> Path:
 
 
 def clear_disk_cache() -> int:
-    """Delete the compiled libraries in :func:`cache_directory`; returns how many."""
+    """Delete the compiled libraries in :func:`cache_directory`; returns how many.
+
+    Libraries loaded by running processes stay usable (the loader keeps its mapping); the
+    hidden temporary files of compiles still running are left alone.
+    """
     directory = cache_directory()
     removed = 0
     for path in directory.glob(f"*{SUFFIX}") if directory.is_dir() else ():
+        if path.name.startswith("."):
+            continue
         try:
             path.unlink()
             removed += 1
