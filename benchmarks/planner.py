@@ -1,10 +1,12 @@
 """Build and solve times of the paper's move (issue 10), and where the time goes.
 
 Run with ``OPENBLAS_NUM_THREADS=1 python benchmarks/planner.py`` (``--refine`` adds the refined
-run, ``--implicit`` the implicit-dynamics formulation for comparison, ``--moves`` the
-next-move times on moves across the workspace). Prints tables; wall and CPU (process) time
-are both given because the machine is shared: CPU time is the cost, wall time what a user
-waits.
+run, ``--baseline`` the refined run again with every refined mesh started from the primal
+point alone (the planner before its primal-dual start), ``--fresh-cache`` an empty
+compiled-derivative cache (the first run on a machine), ``--implicit`` the implicit-dynamics
+formulation for comparison, ``--moves`` the next-move times on moves across the workspace).
+Prints tables; wall and CPU (process) time are both given because the machine is shared: CPU
+time is the cost, wall time what a user waits.
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import argparse  # noqa: E402
 import math  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 
 from flexmotion.planning import MeshOptions, Move, Planner  # noqa: E402
+from flexmotion.planning import planner as planner_module  # noqa: E402
 from flexmotion.robots import reference_parameters  # noqa: E402
 
 Y0 = 0.1875 / math.sqrt(3)
@@ -34,11 +38,29 @@ OTHER_MOVES = (
 def _ipopt_stats(planner: Planner, mesh) -> dict:
     """IPOPT's timing statistics of the last solve on ``mesh`` (CasADi ``stats()``)."""
     solver = planner._solvers[mesh]  # the benchmark may look inside; the library does not
-    return solver._nlpsol.stats()
+    # The last solve ran on the primal-dual-start nlpsol if there is one, else the main one.
+    for nlpsol in (solver._warm_nlpsols.get("mesh"), solver._nlpsol):
+        if nlpsol is not None:
+            try:
+                return nlpsol.stats()
+            except RuntimeError:  # never evaluated
+                continue
+    return {}
 
 
-def run(label: str, *, refine: bool, formulation: str = "inverse", moves: bool = False):
+def run(label: str, *, refine: bool, formulation: str = "inverse", moves: bool = False,
+        dual_start: bool = True):
     params, limits = reference_parameters()
+    shared = planner_module.SHARED_FOR_MULTIPLIERS
+    if not dual_start:
+        planner_module.SHARED_FOR_MULTIPLIERS = math.inf
+    try:
+        return _run(label, params, limits, refine=refine, formulation=formulation, moves=moves)
+    finally:
+        planner_module.SHARED_FOR_MULTIPLIERS = shared
+
+
+def _run(label, params, limits, *, refine, formulation, moves):
     cpu, wall = time.process_time(), time.perf_counter()
     planner = Planner(params, limits, mesh=MeshOptions(refine=refine), formulation=formulation)
     model = time.perf_counter() - wall
@@ -51,7 +73,8 @@ def run(label: str, *, refine: bool, formulation: str = "inverse", moves: bool =
     print(f"{'model build':<28}{model:8.2f} s wall")
     print(f"{'NLP + IPOPT build':<28}{t['build']:8.2f} s wall")
     print(f"{'IPOPT solve(s)':<28}{t['solve']:8.2f} s wall")
-    print(f"{'first move, total':<28}{wall_first:8.2f} s wall {cpu_first:8.2f} s CPU")
+    print(f"{'first move, total':<28}{wall_first:8.2f} s wall {cpu_first:8.2f} s CPU "
+          f"(build + solve {t['build'] + t['solve']:.2f} s)")
     print(f"{'t_f':<28}{1e3 * result.t_f:8.4f} ms  ({result.status})")
     print(f"{'mesh solves':<28}{len(result.mesh_history):8d}  final {first.n_intervals} "
           f"intervals / {first.n_points} points; refinement: {result.refinement}")
@@ -99,12 +122,22 @@ def main(argv=None) -> int:
     parser.add_argument("--refine", action="store_true", help="also the refined run")
     parser.add_argument("--implicit", action="store_true", help="also the implicit form")
     parser.add_argument("--moves", action="store_true", help="next-move times")
+    parser.add_argument("--baseline", action="store_true",
+                        help="with --refine: again with primal starts on the refined meshes")
+    parser.add_argument("--fresh-cache", action="store_true",
+                        help="an empty compiled-derivative cache (FLEXMOTION_CACHE_DIR)")
     args = parser.parse_args(argv)
+    if args.fresh_cache:
+        os.environ["FLEXMOTION_CACHE_DIR"] = tempfile.mkdtemp(prefix="flexmotion-cache-")
     print(f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}, "
-          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; compiled "
+          f"derivatives cache {'empty (fresh)' if args.fresh_cache else 'as found'}")
     run("paper case, fixed 6 x 10 mesh", refine=False, moves=args.moves)
     if args.refine:
         run("paper case, refined to 1e-6", refine=True, moves=args.moves)
+        if args.baseline:
+            run("baseline: refined, primal starts only (compiled code already loaded)",
+                refine=True, moves=False, dual_start=False)
     if args.implicit:
         run("paper case, 6 x 10, implicit dynamics r(q, v, D·V, τ)", refine=False,
             formulation="implicit")
