@@ -90,7 +90,10 @@ def cache_directory() -> Path:
     if configured:
         return Path(configured).expanduser()
     xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    try:
+        base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    except (RuntimeError, KeyError):  # no home directory: this process's temporary one
+        return _process_directory()
     return base / "flexmotion"
 
 
@@ -326,10 +329,16 @@ class BackgroundCompile:
 
     def _start(self) -> None:
         """Write the C source and start gcc on it, in the cache directory if writable."""
-        source = ca.CodeGenerator(f"fm_{self._key[:16]}.c")
-        for f in self._functions:
-            source.add(f)
-        text = source.dump()
+        try:
+            source = ca.CodeGenerator(f"fm_{self._key[:16]}.c")
+            for f in self._functions:
+                source.add(f)
+            text = source.dump()
+        except RuntimeError as exc:  # a Function CasADi cannot generate C for
+            _warn_once("codegen", f"no C code for the per-point derivatives ({exc}); CasADi's "
+                       "virtual machine evaluates them")
+            self._finish()
+            return
         for fallback in (False, True):
             try:
                 directory = _process_directory() if fallback else cache_directory()
