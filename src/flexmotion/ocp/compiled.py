@@ -118,7 +118,7 @@ def clear_disk_cache() -> int:
 
 @functools.cache
 def _compiler_version(compiler: str) -> str | None:
-    """``compiler --version`` (first line kept whole), or None if it does not run."""
+    """The output of ``compiler --version``, or None if it does not run."""
     try:
         run = subprocess.run(
             [compiler, "--version"], capture_output=True, text=True, timeout=VERSION_TIMEOUT
@@ -259,8 +259,11 @@ def load_cached(functions: Sequence[ca.Function], key: str) -> tuple[ca.Function
             loaded = _load(path, functions)
             if loaded is not None:
                 return loaded
-            _warn_once("corrupt", f"{path} is damaged or does not hold the expected functions:"
-                       " it will be compiled again")
+            _warn_once(
+                "corrupt",
+                f"{path} is damaged or does not hold the expected functions:"
+                " it will be compiled again",
+            )
     return None
 
 
@@ -306,8 +309,9 @@ class BackgroundCompile:
         Seconds from the start to the collection (compile or load time; 0 until done).
     """
 
-    def __init__(self, functions: Sequence[ca.Function], *, key: str, compiler: str,
-                 flags: Sequence[str]):
+    def __init__(
+        self, functions: Sequence[ca.Function], *, key: str, compiler: str, flags: Sequence[str]
+    ):
         self._functions = tuple(functions)
         self._key, self._compiler, self._flags = key, compiler, tuple(flags)
         self._process: subprocess.Popen | None = None
@@ -335,8 +339,11 @@ class BackgroundCompile:
                 source.add(f)
             text = source.dump()
         except RuntimeError as exc:  # a Function CasADi cannot generate C for
-            _warn_once("codegen", f"no C code for the per-point derivatives ({exc}); CasADi's "
-                       "virtual machine evaluates them")
+            _warn_once(
+                "codegen",
+                f"no C code for the per-point derivatives ({exc}); CasADi's "
+                "virtual machine evaluates them",
+            )
             self._finish()
             return
         for fallback in (False, True):
@@ -344,24 +351,36 @@ class BackgroundCompile:
                 directory = _process_directory() if fallback else cache_directory()
                 directory.mkdir(parents=True, exist_ok=True)
                 _remove_stale(directory)
-                fd, c_path = tempfile.mkstemp(prefix=f".{self._key[:16]}-", suffix=".tmp.c",
-                                              dir=directory)
+                fd, c_path = tempfile.mkstemp(
+                    prefix=f".{self._key[:16]}-", suffix=".tmp.c", dir=directory
+                )
                 self._source = Path(c_path)
                 with os.fdopen(fd, "w") as handle:
                     handle.write(text)
-                fd, so_path = tempfile.mkstemp(prefix=f".{self._key[:16]}-",
-                                               suffix=".tmp.so", dir=directory)
+                fd, so_path = tempfile.mkstemp(
+                    prefix=f".{self._key[:16]}-", suffix=".tmp.so", dir=directory
+                )
                 os.close(fd)
             except OSError:
                 self._cleanup()
                 continue
             if fallback:
-                _warn_once("directory", f"the compiled-derivative cache {cache_directory()} "
-                           f"is not writable: compiling into {directory} (this process only)")
+                _warn_once(
+                    "directory",
+                    f"the compiled-derivative cache {cache_directory()} "
+                    f"is not writable: compiling into {directory} (this process only)",
+                )
             self._output = Path(so_path)
             self._final = directory / f"{self._key}{SUFFIX}"
-            command = [self._compiler, *self._flags, *SHARED_FLAGS, "-o", so_path, c_path,
-                       *LINK_FLAGS]
+            command = [
+                self._compiler,
+                *self._flags,
+                *SHARED_FLAGS,
+                "-o",
+                so_path,
+                c_path,
+                *LINK_FLAGS,
+            ]
             try:
                 self._process = _launch(command)
             except OSError:
@@ -412,9 +431,12 @@ class BackgroundCompile:
             self._cleanup()
             if not ok:
                 tail = stderr.decode(errors="replace").strip()[-500:]
-                _warn_once("compile", f"compiling the per-point derivatives failed "
-                           f"({self._compiler}): {tail or 'no message'}; CasADi's virtual "
-                           "machine evaluates them instead")
+                _warn_once(
+                    "compile",
+                    f"compiling the per-point derivatives failed "
+                    f"({self._compiler}): {tail or 'no message'}; CasADi's virtual "
+                    "machine evaluates them instead",
+                )
                 self._finish()
                 break
             self._result = _load(self._final, self._functions)
@@ -422,8 +444,11 @@ class BackgroundCompile:
                 # the library under the final name does not load or does not match: compile
                 # once more (another process may have replaced it meanwhile, or a disk fault)
                 self._retried = True
-                _warn_once("reload", f"{self._final} does not load or does not hold the "
-                           "expected functions: compiling it again")
+                _warn_once(
+                    "reload",
+                    f"{self._final} does not load or does not hold the "
+                    "expected functions: compiling it again",
+                )
                 _unlink(self._final)
                 self._start()
             else:
@@ -447,8 +472,13 @@ class BackgroundCompile:
         self._cleanup()
 
 
-def start_compile(functions: Sequence[ca.Function], *, compiler: str | None,
-                  flags: Sequence[str], key: str | None = None) -> BackgroundCompile:
+def start_compile(
+    functions: Sequence[ca.Function],
+    *,
+    compiler: str | None,
+    flags: Sequence[str],
+    key: str | None = None,
+) -> BackgroundCompile:
     """Start compiling ``functions`` into one cached library, without waiting.
 
     Parameters
@@ -494,8 +524,9 @@ class Library:
         self.pending: BackgroundCompile | None = None
         self._key: str | None = None
 
-    def functions(self, *, worth: bool, prefetch: bool, compiler: str | None,
-                  flags: Sequence[str]) -> tuple[ca.Function, ...] | None:
+    def functions(
+        self, *, worth: bool, prefetch: bool, compiler: str | None, flags: Sequence[str]
+    ) -> tuple[ca.Function, ...] | None:
         """The compiled Functions, or None.
 
         Parameters
@@ -514,12 +545,14 @@ class Library:
             pending = self.pending
             if worth or (pending is not None and pending.done()):
                 if pending is None:
-                    pending = start_compile(self.originals, compiler=compiler, flags=flags,
-                                            key=self._key)
+                    pending = start_compile(
+                        self.originals, compiler=compiler, flags=flags, key=self._key
+                    )
                 self.compiled, self.pending = pending.result() or (), None
             elif pending is None:
                 self.compiled = load_cached(self.originals, self._key)
                 if self.compiled is None and prefetch:
-                    self.pending = start_compile(self.originals, compiler=compiler,
-                                                 flags=flags, key=self._key)
+                    self.pending = start_compile(
+                        self.originals, compiler=compiler, flags=flags, key=self._key
+                    )
         return self.compiled or None
