@@ -107,3 +107,23 @@ def test_smoothing_costs_little_time_and_the_rigid_bound_stays_pure(refined, coa
     rigid = planner.rigid_lower_bound(PAPER_MOVE)
     assert rigid.objective.torque_rate_smoothing == 0.0
     assert rigid.t_f < pure.t_f
+
+
+def test_primal_dual_start_reaches_the_primal_starts_optimum(refined, monkeypatch):
+    """The refined mesh that keeps most intervals starts from the last primal-dual point; the
+    same refinement with every mesh started from the primal point alone (the reference) must
+    end on the same mesh at the same t_f, the primal-dual start in fewer IPOPT iterations."""
+    from flexmotion.planning import planner as planner_module
+
+    _, result = refined
+    starts = [h["kind"] for h in result.mesh_history]
+    assert "mesh, primal-dual start" in starts
+    monkeypatch.setattr(planner_module, "SHARED_FOR_MULTIPLIERS", math.inf)
+    params, limits = reference_parameters()
+    primal = Planner(params, limits, mesh=MeshOptions(tolerance=1e-4, path_tolerance=1e-3)).plan(
+        PAPER_MOVE, verify=False)
+    assert [h["kind"] for h in primal.mesh_history] == ["mesh"] * len(primal.mesh_history)
+    assert primal.solution.mesh == result.solution.mesh
+    assert primal.t_f == pytest.approx(result.t_f, rel=1e-6)  # 1e-7 measured
+    dual = [h["iterations"] for h in result.mesh_history]
+    assert sum(dual) < sum(h["iterations"] for h in primal.mesh_history)
