@@ -1,7 +1,9 @@
 """Points and time to reach the paper's mesh accuracy (1e-6): hp refinement against uniform meshes.
 
 Run with ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/refinement.py [--quick]``;
-``--bang-bang`` runs only the switch study below.
+``--bang-bang`` runs only the switch study below; ``--primal-dual-share F`` starts refined
+meshes sharing at least the fraction F of the previous mesh's intervals from its primal-dual
+point (``Refinement.primal_dual_share``; default: the primal point).
 
 For each problem the adaptive row is ``solve_adaptive`` from a coarse start mesh; the uniform
 rows double the number of intervals of a uniform mesh (for a few degrees) until the same
@@ -112,9 +114,14 @@ CASES = [
 ]
 
 
+#: ``Refinement.primal_dual_share`` of every adaptive run (``--primal-dual-share``).
+PRIMAL_DUAL_SHARE: list = [None]
+
+
 def adaptive_row(name, make, start) -> dict:
     started = time.perf_counter()
-    solution = solve_adaptive(make(), start, refinement=Refinement(max_iterations=25))
+    options = Refinement(max_iterations=25, primal_dual_share=PRIMAL_DUAL_SHARE[0])
+    solution = solve_adaptive(make(), start, refinement=options)
     elapsed = time.perf_counter() - started
     history = solution.refinement
     return {
@@ -194,7 +201,8 @@ def bang_bang_study(starts=((10, 6), (6, 10))) -> None:
         for start in starts:
             for switches in (True, False):
                 options = Refinement(
-                    tolerance=BANG_BANG_TOLERANCE, max_iterations=25, switches=switches
+                    tolerance=BANG_BANG_TOLERANCE, max_iterations=25, switches=switches,
+                    primal_dual_share=PRIMAL_DUAL_SHARE[0],
                 )
                 started = time.perf_counter()
                 solution = solve_adaptive(make(), ocp.Mesh.uniform(*start), refinement=options)
@@ -228,7 +236,10 @@ def main(argv=None) -> int:
     parser.add_argument("--cap", type=int, default=None, help="cap on uniform mesh points")
     parser.add_argument("--only", default=None, help="run only the problem with this name")
     parser.add_argument("--bang-bang", action="store_true", help="only the switch study")
+    parser.add_argument("--primal-dual-share", type=float, default=None,
+                        help="Refinement.primal_dual_share of the adaptive runs")
     args = parser.parse_args(argv)
+    PRIMAL_DUAL_SHARE[0] = args.primal_dual_share
     if args.bang_bang:
         bang_bang_study()
         return 0

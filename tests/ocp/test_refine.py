@@ -231,6 +231,35 @@ def test_spring_mass_switching_times_and_final_time_from_the_paper_mesh():
     assert np.max(np.abs(np.array(switches) - reference.switching_times)) < SWITCH_TOL
 
 
+def test_primal_dual_starts_reach_the_reference_in_fewer_iterations():
+    """Refined meshes started from the previous primal-dual point (Refinement.primal_dual_share)
+    meet the same exact reference (t_f and switching times of the shooting solution) as
+    primal starts, in fewer IPOPT iterations (measured 73 against 91 from the 6 x 10 mesh)."""
+    reference = spring_mass_reference(1.0)
+    runs = {}
+    for share in (None, 0.5):
+        runs[share] = solve_adaptive(
+            spring_mass(),
+            ocp.Mesh.uniform(intervals=6, degree=10),
+            refinement=Refinement(max_iterations=20, primal_dual_share=share),
+        )
+    dual = runs[0.5]
+    assert dual.refinement.reason == "tolerance"
+    assert dual.objective == pytest.approx(reference.final_time, rel=OBJECTIVE_TOL)
+    switches = equivalent_switching_times(dual)
+    assert len(switches) == 3
+    assert np.max(np.abs(np.array(switches) - reference.switching_times)) < SWITCH_TOL
+    iterations = {k: sum(r.nlp_iterations for r in v.refinement.iterations)
+                  for k, v in runs.items()}
+    assert iterations[0.5] < iterations[None]
+
+
+@pytest.mark.parametrize("share", [-0.1, 1.5, True, "half"])
+def test_primal_dual_share_must_be_a_fraction(share):
+    with pytest.raises(ConfigError, match="primal_dual_share"):
+        Refinement(primal_dual_share=share)
+
+
 # -- smooth problem: degree goes up, intervals stay ------------------------------------------
 def test_smooth_problem_is_refined_in_degree_not_split():
     start = ocp.Mesh.uniform(intervals=2, degree=6)

@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, MutableMapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -71,6 +71,7 @@ from flexmotion.ocp.switches import (
     switch_offsets,
     switch_resolution,
 )
+from flexmotion.ocp.transfer import shared_intervals
 
 __all__ = [
     "ESTIMATES",
@@ -303,6 +304,25 @@ def estimate_solution_errors(
     )
 
 
+def _solve_from(solver: Solver, problem: Problem, guess, share: float | None) -> Solution:
+    """Solve, from ``guess``'s primal-dual point if its mesh shares enough intervals.
+
+    With a Solution on another mesh sharing at least ``share`` of the new mesh's intervals,
+    IPOPT restarts from its transferred primal-dual point (``Solver.solve(...,
+    multipliers=True)``); if that fails, or otherwise, from the primal point. The IPOPT
+    iterations of a failed first attempt are added to the returned solution's.
+    """
+    if share is None or not isinstance(guess, Solution) or guess.mesh == solver.mesh:
+        return solver.solve(problem, guess=guess)
+    if np.mean(shared_intervals(guess.mesh, solver.mesh) >= 0) < share:
+        return solver.solve(problem, guess=guess)
+    first = solver.solve(problem, guess=guess, multipliers=True)
+    if first.success:
+        return first
+    second = solver.solve(problem, guess=guess)
+    return replace(second, iterations=second.iterations + first.iterations)
+
+
 def _settled(
     mesh: Mesh, switches: Sequence[Switch], options: Refinement, *, grade: bool = True
 ) -> np.ndarray:
@@ -464,7 +484,7 @@ def solve_adaptive(
             )
             if solvers is not None:
                 solvers[current] = solver
-        solution = solver.solve(problem, guess=start_guess)
+        solution = _solve_from(solver, problem, start_guess, options.primal_dual_share)
         elapsed = time.perf_counter() - started
         if not solution.success:
             row = MeshIteration(

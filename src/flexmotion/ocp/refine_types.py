@@ -82,6 +82,11 @@ class Refinement:
         switch and 4e-4 s off in t_f; with 1e-3 still up to 5e-6 s at tolerance 1e-7). The
         grading is taken out again once the switches have settled (its tiny stretches let
         IPOPT leave points off their bounds, ~1e-7 in t_f).
+    primal_dual_share : float, optional
+        Start a refined mesh from the previous solution's primal-dual point
+        (:mod:`flexmotion.ocp.transfer`) when at least this fraction of its intervals is the
+        previous mesh's (same ends and degree), else, and when that solve fails, from the
+        primal point alone. None (default): always the primal point.
     """
 
     tolerance: float = 1e-6
@@ -97,6 +102,7 @@ class Refinement:
     switches: bool = True
     switch_tolerance: float | None = None
     switch_resolution: float = 1e-4
+    primal_dual_share: float | None = None
 
     @property
     def switch_settle(self) -> float:
@@ -125,6 +131,13 @@ class Refinement:
             raise ConfigError(f"`smoothness` must be a number > 0, got {self.smoothness!r}")
         if self.estimate not in ESTIMATES:
             raise ConfigError(f"`estimate` must be one of {ESTIMATES}, got {self.estimate!r}")
+        share = self.primal_dual_share
+        if share is not None and not (
+            isinstance(share, int | float) and not isinstance(share, bool) and 0 <= share <= 1
+        ):
+            raise ConfigError(
+                f"`primal_dual_share` must be None or a fraction in [0, 1], got {share!r}"
+            )
         for name in ("costate", "clip_controls", "switches"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"`{name}` must be a bool, got {getattr(self, name)!r}")
