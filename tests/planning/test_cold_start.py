@@ -118,3 +118,24 @@ def test_the_cross_check_keeps_the_lower_minimum(planner):
         assert result.t_f_at_limits <= check["t_f_s"] * (1.0 + CROSS_CHECK_RTOL)
     assert result.t_f_at_limits <= min(check["t_f_s"], check["default_t_f_s"]) * (1 + SPREAD)
     assert any(line.startswith("cross-check:") for line in lines)
+
+
+def test_the_api_and_the_sweep_cross_check_as_the_cli_does(tmp_path):
+    """plan_from_config and sweep_torque_rate plan through plan_with_retries, like
+    ``flexmotion plan``: every minimum-time result carries its cross-check, and keeps the
+    lower of the two minima."""
+    import dataclasses
+    from pathlib import Path
+
+    from flexmotion.planning import load_config, plan_from_config
+    from flexmotion.planning.run import sweep_torque_rate
+
+    example = Path(__file__).resolve().parents[2] / "examples" / "paper_case.toml"
+    config = dataclasses.replace(load_config(example),
+                                 mesh=MeshOptions(intervals=4, degree=6, refine=False))
+    results = [plan_from_config(config)]
+    results += sweep_torque_rate(config, low=15000.0, high=25000.0, count=2).results
+    for result in results:
+        check = result.guess["cross_check"]
+        assert check["factor"] == CROSS_CHECK_FACTOR and result.nlp_success
+        assert result.t_f_at_limits <= check["t_f_s"] * (1.0 + CROSS_CHECK_RTOL)

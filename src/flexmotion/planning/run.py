@@ -15,6 +15,7 @@ import numpy as np
 
 from flexmotion.errors import ConfigError
 from flexmotion.planning.config import LIMIT_KEYS, PlanConfig
+from flexmotion.planning.diagnose import plan_with_retries
 from flexmotion.planning.outputs import AtomicOutput, write_csv, write_json
 from flexmotion.planning.planner import Planner, PlanResult, planner_for
 from flexmotion.planning.verify import derived_quantities
@@ -71,7 +72,10 @@ def setup_from_config(config: PlanConfig, *, verbose: bool = False) -> Planner:
 
 def plan_from_config(config: PlanConfig, *, progress: Callable[[str], None] | None = None,
                      ipopt_log: bool = False) -> PlanResult:
-    """Plan and verify the move of a configuration.
+    """Plan and verify the move of a configuration, as ``flexmotion plan`` does.
+
+    Retried from other quintic guesses if IPOPT fails, and a minimum-time plan cross-checked
+    from a shorter guess (:func:`~flexmotion.planning.diagnose.plan_with_retries`).
 
     Raises
     ------
@@ -79,7 +83,7 @@ def plan_from_config(config: PlanConfig, *, progress: Callable[[str], None] | No
         Bad input (the CLI's exit code 2).
     """
     planner = setup_from_config(config, verbose=ipopt_log)
-    return planner.plan(config.move, progress=progress)
+    return plan_with_retries(planner, config.move, progress=progress)
 
 
 def trajectory_table(result: PlanResult, *, rate_hz: float = 1000.0) -> dict[str, np.ndarray]:
@@ -193,6 +197,9 @@ def sweep_torque_rate(config: PlanConfig, *, low: float, high: float, count: int
     """Plan the configuration's move for ``count`` values of ū from ``low`` to ``high``.
 
     One Planner (and its built Solvers) serves every point: only the control bounds change.
+    Each point is planned as ``flexmotion plan`` plans (retried from other guesses if IPOPT
+    fails, minimum time cross-checked from a shorter guess:
+    :func:`~flexmotion.planning.diagnose.plan_with_retries`).
     """
     progress = (lambda message: None) if progress is None else progress
     _, _, high_limit = LIMIT_KEYS["torque_rate_max"]
@@ -204,7 +211,7 @@ def sweep_torque_rate(config: PlanConfig, *, low: float, high: float, count: int
     results, t_f, ok = [], [], []
     for value in values:
         limits = planner.limits.replace(torque_rate_max=float(value))
-        result = planner.plan(config.move, limits=limits)
+        result = plan_with_retries(planner, config.move, limits=limits)
         results.append(result)
         ok.append(result.success)
         t_f.append(result.t_f if result.nlp_success else math.nan)
