@@ -13,7 +13,7 @@ import pytest
 
 from flexmotion import ocp
 from flexmotion.errors import ConfigError
-from flexmotion.ocp import compiled, transcription
+from flexmotion.ocp import compiled, derivatives
 from flexmotion.ocp.solve import Guess, initial_guess
 from flexmotion.ocp.transcription import transcribe
 
@@ -25,7 +25,7 @@ def _own_cache(tmp_path, monkeypatch):
     """A fresh disk cache and in-memory cache per test; counts the compiler launches."""
     monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path / "cache"))
     monkeypatch.setattr(compiled, "_PROCESS_DIR", [])  # the fallback of the unwritable cache
-    transcription._COMPILED.clear()
+    derivatives._COMPILED.clear()
     launches = []
     launch = compiled._launch
 
@@ -35,7 +35,7 @@ def _own_cache(tmp_path, monkeypatch):
 
     monkeypatch.setattr(compiled, "_launch", counting)
     yield launches
-    transcription._COMPILED.clear()
+    derivatives._COMPILED.clear()
 
 
 def _rhs(x, u, t, p):
@@ -75,14 +75,14 @@ def test_second_mesh_and_scales_reuse_the_per_point_functions_and_stay_exact(
     problem = _problem()
     mesh_a = ocp.Mesh.uniform(3, 4)
     mesh_b = ocp.Mesh.from_breakpoints([0.0, 0.2, 0.7, 1.0], [5, 3, 6])
-    monkeypatch.setattr(transcription, "JIT_MIN_WORK", min_work)
-    transcription._COMPILED.clear()
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", min_work)
+    derivatives._COMPILED.clear()
     tr_a = transcribe(problem, mesh_a, guess=initial_guess(problem, mesh_a))
-    cached = len(transcription._COMPILED)
+    cached = len(derivatives._COMPILED)
     guess_b = Guess(final_time=4.0, states=lambda t: np.vstack([3 * np.sin(t), 3 * np.cos(t)]),
                     controls=lambda t: 5 * np.cos(t))
     tr_b = transcribe(problem, mesh_b, guess=initial_guess(problem, mesh_b, guess_b))
-    assert cached == 1 and len(transcription._COMPILED) == 1
+    assert cached == 1 and len(derivatives._COMPILED) == 1
     sa, sb = tr_a.scales, tr_b.scales
     assert sa.time != pytest.approx(sb.time) and sa.objective != pytest.approx(sb.objective)
     assert not np.allclose(sa.x, sb.x)
@@ -98,15 +98,15 @@ def test_compiled_and_interpreted_per_point_functions_solve_alike(monkeypatch):
     # machine (no compiler): same iterations and optimum.
     problem = _problem()
     mesh = ocp.Mesh.uniform(4, 5)
-    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)  # compile even this small NLP
-    transcription._COMPILED.clear()
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)  # compile even this small NLP
+    derivatives._COMPILED.clear()
     compiled = ocp.solve(problem, mesh, reuse=False, tolerance=1e-10)
-    assert transcription._COMPILED and all(
-        e["library"].compiled for e in transcription._COMPILED.values())
-    monkeypatch.setattr(transcription, "COMPILER", None)
-    transcription._COMPILED.clear()
+    assert derivatives._COMPILED and all(
+        e["library"].compiled for e in derivatives._COMPILED.values())
+    monkeypatch.setattr(derivatives, "COMPILER", None)
+    derivatives._COMPILED.clear()
     interpreted = ocp.solve(problem, mesh, reuse=False, tolerance=1e-10)
-    transcription._COMPILED.clear()
+    derivatives._COMPILED.clear()
     assert compiled.success and interpreted.success
     assert compiled.iterations == interpreted.iterations
     assert compiled.objective == pytest.approx(interpreted.objective, rel=1e-10)
@@ -115,7 +115,7 @@ def test_compiled_and_interpreted_per_point_functions_solve_alike(monkeypatch):
 
 # -- the disk cache and the background compile --------------------------------------------------
 def _library() -> compiled.Library:
-    (entry,) = transcription._COMPILED.values()
+    (entry,) = derivatives._COMPILED.values()
     return entry["library"]
 
 
@@ -147,28 +147,28 @@ def _transcribe(problem, mesh, **options):
 def test_a_new_process_loads_the_cached_library_without_compiling(_own_cache, tmp_path,
                                                                   monkeypatch):
     problem, cache = _problem(), tmp_path / "cache"
-    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)
     first = _transcribe(problem, ocp.Mesh.uniform(3, 4))
     assert len(_own_cache) == 1 and _evaluators(first) == {"External"}
     (name,) = _cache_files(cache)  # the library alone: no temporaries left
     assert name.endswith(compiled.SUFFIX)
     # a new process: nothing in memory, the library on disk
-    transcription._COMPILED.clear()
+    derivatives._COMPILED.clear()
     second = _transcribe(problem, ocp.Mesh.from_breakpoints([0.0, 0.3, 1.0], [6, 4]))
     assert len(_own_cache) == 1 and _evaluators(second) == {"External"}
     _assert_exact(second)
     # a mesh too small to be worth compiling still takes a library that is there already;
     # "never" does not
-    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 10**12)
-    transcription._COMPILED.clear()
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 10**12)
+    derivatives._COMPILED.clear()
     assert _evaluators(_transcribe(problem, ocp.Mesh.uniform(2, 3))) == {"External"}
-    transcription._COMPILED.clear()
+    derivatives._COMPILED.clear()
     never = _transcribe(problem, ocp.Mesh.uniform(2, 3), compile_derivatives="never")
     assert _evaluators(never) == {"SXFunction"} and len(_own_cache) == 1
     # cleared, the cache compiles again
     assert compiled.clear_disk_cache() == 1 and _cache_files(cache) == []
-    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
-    transcription._COMPILED.clear()
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)
+    derivatives._COMPILED.clear()
     assert _evaluators(_transcribe(problem, ocp.Mesh.uniform(2, 3))) == {"External"}
     assert len(_own_cache) == 2 and _cache_files(cache) == [name]
 
@@ -176,19 +176,19 @@ def test_a_new_process_loads_the_cached_library_without_compiling(_own_cache, tm
 @pytest.mark.parametrize("damage", ["garbage", "truncated", "other functions"])
 def test_a_damaged_cached_library_is_compiled_again(damage, _own_cache, tmp_path, monkeypatch):
     problem, cache = _problem(), tmp_path / "cache"
-    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)
     monkeypatch.setattr(compiled, "_WARNED", set())
     _transcribe(problem, ocp.Mesh.uniform(3, 4))
     (path,) = cache.iterdir()
     sound = path.read_bytes()
     if damage == "other functions":  # a sound library of another problem's functions
-        transcription._COMPILED.clear()
+        derivatives._COMPILED.clear()
         _transcribe(cases.brachistochrone(), ocp.Mesh.uniform(3, 4))
         (other,) = (p for p in cache.iterdir() if p != path)
         bad = other.read_bytes()
     else:  # a truncated library would kill the process in dlopen (SIGBUS) unless detected
         bad = b"\x7fELF not a library" * 50 if damage == "garbage" else sound[: len(sound) // 2]
-    transcription._COMPILED.clear()  # a new process (which also unloads the library)
+    derivatives._COMPILED.clear()  # a new process (which also unloads the library)
     gc.collect()
     # a new file under the name, as another process or a disk fault would leave it (writing
     # into the loaded file itself would pull it from under this process)
@@ -209,7 +209,7 @@ def test_an_unwritable_cache_falls_back_to_a_temporary_directory(_own_cache, tmp
     blocker.write_text("the cache directory cannot be made under a file (even as root)")
     monkeypatch.setenv(compiled.CACHE_ENV, str(blocker / "cache"))
     monkeypatch.setattr(compiled, "_WARNED", set())
-    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)
     problem, mesh = _problem(), ocp.Mesh.uniform(4, 5)
     with pytest.warns(RuntimeWarning, match="not writable"):
         solver = ocp.Solver(problem, mesh, tolerance=TOL)
@@ -226,8 +226,8 @@ def test_a_failing_compiler_leaves_the_virtual_machine(_own_cache, tmp_path, mon
     fake.write_text('#!/bin/sh\nif [ "$1" = --version ]; then echo "fakecc 1.0"; exit 0; fi\n'
                     'echo "fakecc: cannot compile" >&2\nexit 1\n')
     fake.chmod(0o755)
-    monkeypatch.setattr(transcription, "COMPILER", str(fake))
-    monkeypatch.setattr(transcription, "JIT_MIN_WORK", 0)
+    monkeypatch.setattr(derivatives, "COMPILER", str(fake))
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)
     monkeypatch.setattr(compiled, "_WARNED", set())
     problem, mesh = _problem(), ocp.Mesh.uniform(4, 5)
     with pytest.warns(RuntimeWarning, match="cannot compile"):
@@ -243,7 +243,7 @@ def test_background_blocking_and_concurrent_compiles_give_the_same_functions(
         _own_cache, tmp_path, monkeypatch):
     _transcribe(_problem(), ocp.Mesh.uniform(3, 4), compile_derivatives="never")
     originals = _library().originals
-    options = {"compiler": transcription.COMPILER, "flags": transcription.JIT_FLAGS}
+    options = {"compiler": derivatives.COMPILER, "flags": derivatives.JIT_FLAGS}
     # two compiles of one library at once in one cache (as two processes would do)
     first, second = (compiled.start_compile(originals, **options) for _ in range(2))
     assert len(_own_cache) == 2
@@ -263,8 +263,8 @@ def test_prefetch_on_a_small_mesh_serves_the_large_one(_own_cache, monkeypatch):
     _transcribe(problem, small, compile_derivatives="never")
     work = _library().originals[1].n_instructions()
     threshold = work * (small.n_points + large.n_points) // 2
-    monkeypatch.setattr(transcription, "JIT_MIN_WORK", threshold)
-    transcription._COMPILED.clear()
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", threshold)
+    derivatives._COMPILED.clear()
     prefetching = ocp.Solver(problem, small, tolerance=TOL, compile_derivatives="prefetch")
     library = _library()
     assert library.pending is not None and library.compiled is None and len(_own_cache) == 1
@@ -294,8 +294,8 @@ def test_a_forked_process_does_not_collect_its_parents_compile(_own_cache, tmp_p
     # while gcc still writes): it takes the parent's library if finished, else compiles its own.
     _transcribe(_problem(), ocp.Mesh.uniform(3, 4), compile_derivatives="never")
     originals = _library().originals
-    pending = compiled.start_compile(originals, compiler=transcription.COMPILER,
-                                     flags=transcription.JIT_FLAGS)
+    pending = compiled.start_compile(originals, compiler=derivatives.COMPILER,
+                                     flags=derivatives.JIT_FLAGS)
     args = [_probe(f) for f in originals]
     pid = os.fork()
     if pid == 0:  # the child: exit code 0 if its functions equal the virtual machine's
