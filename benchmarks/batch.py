@@ -46,7 +46,7 @@ def config(args, workers: int, warm: str):
                   "nx": args.grid, "ny": args.grid},
         "batch": {"job": args.job, "workers": workers, "warm_start": warm,
                   "warm_start_radius": 2.0 * span * 1e-3, "time_limit": args.time_limit,
-                  "verify": args.verify},
+                  "verify": args.verify, "cross_check": args.cross_check},
         "mesh": {"intervals": intervals, "degree": degree, "refine": args.refine},
     })
 
@@ -68,6 +68,8 @@ def measure(label: str, cfg, root: Path) -> dict:
         "solve_time": statistics.mean(r["solve_time"] for r in planned) if planned else
         float("nan"),
         "warm": summary.warm_started,
+        "adopted": sum(r["verification"].get("cross_check_adopted", 0.0) == 1.0
+                       for r in planned),
         "t_f": {r["key"]: r["t_f"] for r in planned},
         "by_key": {r["key"]: r for r in rows},
     }
@@ -84,6 +86,8 @@ def main(argv=None) -> int:
                         help="hp mesh refinement to 1e-6 (minutes per move; default off)")
     parser.add_argument("--verify", action=argparse.BooleanOptionalAction, default=True,
                         help="verify each plan between nodes and by re-simulation")
+    parser.add_argument("--cross-check", action=argparse.BooleanOptionalAction, default=True,
+                        help="cross-check each plan from a second cold start (batch default)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="flexmotion-bench-batch-") as root:
         root = Path(root)
@@ -95,15 +99,16 @@ def main(argv=None) -> int:
     cold, pair, warm = runs
     print(f"\nbatch benchmark: job {args.job}, {args.grid} x {args.grid} goals within "
           f"±{args.span:g} mm of the start, mesh {args.mesh}"
-          f"{' refined' if args.refine else ''}, verify {args.verify}, OPENBLAS_NUM_THREADS="
+          f"{' refined' if args.refine else ''}, verify {args.verify}, cross-check "
+          f"{args.cross_check}, OPENBLAS_NUM_THREADS="
           f"{os.environ['OPENBLAS_NUM_THREADS']}, {os.cpu_count()} cores\n")
     print("| run | workers | moves | statuses | wall (s) | moves/min | mean iterations "
-          "| mean time per move (s) | warm-started |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| mean time per move (s) | warm-started | lower minimum from the cross-check |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in runs:
         print(f"| {r['label']} | {r['workers']} | {r['moves']} | {r['counts']} | "
               f"{r['wall']:.1f} | {r['rate']:.2f} | {r['iterations']:.1f} | "
-              f"{r['solve_time']:.3f} | {r['warm']} |")
+              f"{r['solve_time']:.3f} | {r['warm']} | {r['adopted']} |")
     print(f"\nspeed-up 2 workers / 1 worker: {pair['rate'] / cold['rate']:.2f}x")
     print(f"warm / cold: throughput {warm['rate'] / cold['rate']:.2f}x, mean iterations "
           f"{warm['iterations']:.1f} vs {cold['iterations']:.1f}, mean solve time "

@@ -96,3 +96,31 @@ def _cold_planner(job):
     from flexmotion.batch.planjob import _planner
 
     return _planner(job)
+
+
+def test_batch_plans_are_cross_checked_unless_switched_off(config, tmp_path):
+    """Every solved row carries the second cold start's t_f and is not above it (the
+    lower minimum is kept, as ``flexmotion plan`` does); ``cross_check = false`` skips it."""
+    job, check = build_job(config)
+    assert job.cross_check
+    run_batch(config, tmp_path / "on", job=job, check=check, executor=InProcess(),
+              progress=None)
+    with ResultStore(tmp_path / "on", readonly=True) as store:
+        rows = store.rows()
+    for row in rows:
+        figures = row["verification"]
+        assert row["status"] == "solved" and "cross_check_t_f" in figures
+        assert row["t_f"] <= figures["cross_check_t_f"] * (1.0 + 1e-5)
+    off = parse_batch_config({
+        "moves": {"kind": "list", "units": "m", "list": [
+            {"start": list(START), "goal": [0.2075, 0.1082532]}]},
+        "batch": {"job": "plan", "verify": False, "cross_check": False},
+        **PLANNER_TABLES,
+    })
+    job, check = build_job(off)
+    assert not job.cross_check
+    run_batch(off, tmp_path / "off", job=job, check=check, executor=InProcess(),
+              progress=None)
+    with ResultStore(tmp_path / "off", readonly=True) as store:
+        (row,) = store.rows()
+    assert row["status"] == "solved" and "cross_check_t_f" not in row["verification"]

@@ -91,6 +91,7 @@ BATCH_KEYS = (
     "ray_address",
     "rate_hz",
     "verify",
+    "cross_check",
 )
 
 
@@ -179,6 +180,12 @@ class RunOptions:
     verify : bool
         Verify every plan (limits between the nodes, re-simulation); a plan that fails its
         verification is recorded ``failed`` with the reason.
+    cross_check : bool
+        Cross-check every minimum-time plan from a second cold start (the quintic of
+        ``CROSS_CHECK_FACTOR`` × the estimate, one more solve of the initial mesh) and keep
+        the lower minimum, as ``flexmotion plan`` does
+        (:func:`~flexmotion.planning.diagnose.cross_check_minimum`). Off, a move may keep the
+        slower local minimum its (warm or cold) start led to.
     """
 
     job: JobKind = "plan"
@@ -192,6 +199,7 @@ class RunOptions:
     ray_address: str | None = None
     rate_hz: float = 1000.0
     verify: bool = True
+    cross_check: bool = True
 
     def __post_init__(self) -> None:
         checks.choice(self.job, "batch.job", JOBS)
@@ -204,6 +212,7 @@ class RunOptions:
         checks.in_range(self.rate_hz, "batch.rate_hz", 1.0, 1e6, "Hz")
         checks.boolean(self.retry_failed, "batch.retry_failed")
         checks.boolean(self.verify, "batch.verify")
+        checks.boolean(self.cross_check, "batch.cross_check")
         if self.ray_address is not None and not isinstance(self.ray_address, str):
             raise ConfigError(
                 f"`batch.ray_address` must be a string such as 'ray://host:10001' or 'auto', "

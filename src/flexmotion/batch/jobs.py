@@ -156,12 +156,15 @@ class PlanJob(_RobotJob):
         Verify each plan (between nodes and by re-simulation).
     time_limit : float
         Wall-time limit (s) given to IPOPT (``max_wall_time``) for each NLP solve.
+    cross_check : bool
+        Cross-check each minimum-time plan from a second cold start (``batch.cross_check``).
     """
 
     plan: object
     rate_hz: float = 1000.0
     verify: bool = True
     time_limit: float = 600.0
+    cross_check: bool = True
     name: str = "plan"
 
     def __call__(self, task: Task) -> MoveResult:
@@ -183,7 +186,7 @@ def build_job(config: BatchConfig):
         job = EstimateJob(plan)
     elif config.run.job == "plan":
         job = PlanJob(plan, rate_hz=config.run.rate_hz, verify=config.run.verify,
-                      time_limit=config.run.time_limit)
+                      time_limit=config.run.time_limit, cross_check=config.run.cross_check)
     else:  # RunOptions validated it; kept for a clear message if a new kind is half-added
         raise ConfigError(f"`batch.job` = {config.run.job!r} has no implementation")
     return job, job.check

@@ -30,6 +30,7 @@ import numpy as np
 
 from flexmotion.batch.results import MoveResult, Task, WarmStart
 from flexmotion.errors import SingularityError, WorkspaceError
+from flexmotion.planning.diagnose import cross_check_minimum
 from flexmotion.planning.guess import QuinticGuess
 
 __all__ = ["shifted_guess", "solve"]
@@ -186,7 +187,19 @@ def solve(job, task: Task) -> MoveResult:
     if result is None:
         result = planner.plan(move, verify=job.verify)
     iterations = _iterations(result) + wasted  # what the move cost, failed seed included
+    check = None
+    if job.cross_check:  # a second cold start; the lower minimum is kept (as the CLI does)
+        checked = cross_check_minimum(planner, move, result, verify=job.verify)
+        check = checked.guess.get("cross_check")
+        if check is not None:
+            iterations += check["iterations"]
+            if check["adopted"]:
+                iterations += _iterations(checked)
+            result = checked
     figures = _figures(result, warm_used, warm_failed)
+    if check is not None:
+        figures.update(cross_check_t_f=check["t_f_s"],
+                       cross_check_adopted=float(check["adopted"]))
     if not result.nlp_success:
         from flexmotion.ocp.solution import INFEASIBLE_STATUSES
 

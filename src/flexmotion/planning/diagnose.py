@@ -49,6 +49,7 @@ __all__ = [
     "Violation",
     "check_line_crossings",
     "constraint_violations",
+    "cross_check_minimum",
     "elastic_limits",
     "explain_failure",
     "plan_with_retries",
@@ -631,10 +632,9 @@ def plan_with_retries(planner, move, *, factors: Sequence[float] = RETRY_FACTORS
         attempts.append({"factor": factor, "status": result.status,
                          "iterations": result.solution.iterations})
     if len(attempts) == 1:
-        if (cross_check is not None and result.nlp_success and estimate is not None
-                and not planner.objective.fixed_time):
-            result = _cross_check(planner, move, result, cross_check, report, progress,
-                                  plan_options)
+        if cross_check is not None:
+            result = cross_check_minimum(planner, move, result, factor=cross_check,
+                                         progress=progress, **plan_options)
         return result
     return dataclasses.replace(result, guess={**result.guess, "retries": attempts})
 
@@ -645,6 +645,26 @@ def _initial_mesh_t_f(result) -> float:
     rows = [h for h in history if h["kind"] in ("mesh", "time-box")
             and h["points"] == history[0]["points"] and h["intervals"] == history[0]["intervals"]]
     return float(rows[-1]["t_f_s"])
+
+
+def cross_check_minimum(planner, move, result, *, factor: float = CROSS_CHECK_FACTOR,
+                        progress=None, **plan_options):
+    """Check a converged minimum-time plan against a second cold start (see
+    :func:`plan_with_retries`); returns the plan, redone from the second start's solution if
+    that reached a lower t_f, with ``guess["cross_check"]`` saying what was found.
+
+    Plans that did not converge, fixed-time objectives and results without a guessed
+    duration are returned unchanged. ``plan_options`` go to the redone
+    :meth:`Planner.plan` (``limits``, ``refine``, ``verify``).
+    """
+    if (isinstance(factor, bool) or not isinstance(factor, int | float)
+            or not (math.isfinite(factor) and factor > 0)):
+        raise ConfigError(f"`factor` must be a finite number > 0, got {factor!r}")
+    if (not result.nlp_success or planner.objective.fixed_time
+            or result.guess.get("duration_s") is None):
+        return result
+    report = (lambda message: None) if progress is None else progress
+    return _cross_check(planner, move, result, factor, report, progress, plan_options)
 
 
 def _cross_check(planner, move, result, factor, report, progress, plan_options):
