@@ -45,7 +45,8 @@ def config():
             {"start": list(START), "goal": [0.2075, 0.1082532]},
             {"start": list(START), "goal": [0.2055, 0.1122532]},
         ]},
-        "batch": {"job": "plan", "verify": False, "warm_start_radius": 0.01},
+        "batch": {"job": "plan", "verify": False, "warm_start": "nearest",
+                  "warm_start_radius": 0.01},
         **PLANNER_TABLES,
     })
 

@@ -127,7 +127,7 @@ def test_unreachable_singular_and_failing_moves_are_recorded_while_the_rest_solv
 
 
 def test_warm_starts_come_from_the_nearest_solved_move(tmp_path):
-    config = grid(4, 3, warm_start_radius=0.05)
+    config = grid(4, 3, warm_start="nearest", warm_start_radius=0.05)
     job = Recording()
     run_batch(config, tmp_path, job=job, executor=InProcess(), progress=None)
     moves = generate_moves(config.moves)

@@ -164,9 +164,11 @@ class RunOptions:
     kill_after : float
         Extra time (s) after ``time_limit`` at which the parent kills a worker that has not
         answered (the hard timeout).
-    warm_start : {"nearest", "none"}
-        Start each move from the solution of the nearest solved move (within
-        ``warm_start_radius``) or cold.
+    warm_start : {"none", "nearest"}
+        Start each move cold (the quintic guess; default) or from the solution of the
+        nearest solved move (within ``warm_start_radius``). Warm starts made no batch faster
+        in the measurements of docs/batch.md (1.04× on a 4 × 6 grid, 0.37–0.45× on 6 × 10)
+        and make a move's t_f depend on the order the moves are solved in.
     warm_start_radius : float
         Largest distance (m, over both end poses; φ counts as ``WARM_START_RAD_M`` m/rad) to
         a move whose solution may seed another.
@@ -193,7 +195,7 @@ class RunOptions:
     workers: int = 0
     time_limit: float = 600.0
     kill_after: float = 60.0
-    warm_start: WarmStartKind = "nearest"
+    warm_start: WarmStartKind = "none"
     warm_start_radius: float = 0.03
     retry_failed: bool = False
     ray_address: str | None = None
