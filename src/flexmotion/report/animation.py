@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+from PIL import Image  # noqa: E402
 
 from flexmotion.planning.guess import evaluate  # noqa: E402
 
@@ -26,6 +26,8 @@ __all__ = ["animate_plan", "exaggeration_for", "robot_drawing"]
 FRAMES = 48
 #: Still frames held at the end.
 HOLD_FRAMES = 6
+#: Colours of the GIF's palette (the drawing has a handful; antialiased edges want more).
+GIF_COLORS = 64
 #: Points drawn along each flexible link.
 LINK_POINTS = 21
 #: The automatic exaggeration shows the largest tip deflection as this fraction of l1.
@@ -139,8 +141,33 @@ def animate_plan(result, path: str | Path, *, exaggeration: float | None = None,
                        f"link deflections exaggerated ×{scale:.0f} (not to scale)")
         return [*links, *rods, platform, title]
 
-    movie = FuncAnimation(figure, draw, frames=FRAMES + HOLD_FRAMES, blit=False)
-    path = Path(path)
-    movie.save(path, writer=PillowWriter(fps=fps))
+    # Lay the figure out once and render the static part (axes, ticks, labels) once; each
+    # frame then redraws only the moving artists onto that background ("blitting"). Letting
+    # matplotlib's animation writer redo the layout and all text on every frame took 6–7 s
+    # for this GIF, this ~1 s.
+    moving = draw(0)
+    figure.canvas.draw()
+    figure.set_layout_engine("none")
+    title_at = title.get_position()  # a full draw without the title moves it off the figure
+    for artist in moving:
+        artist.set_visible(False)
+    figure.canvas.draw()
+    background = figure.canvas.copy_from_bbox(figure.bbox)
+    for artist in moving:
+        artist.set_visible(True)
+    title.set_position(title_at)
+    frames, palette = [], None
+    for frame in range(FRAMES + HOLD_FRAMES):
+        figure.canvas.restore_region(background)
+        for artist in draw(frame):
+            ax.draw_artist(artist)
+        rgb = Image.fromarray(np.asarray(figure.canvas.buffer_rgba())[..., :3])
+        # One adaptive palette (from the first frame) for all frames, no dithering.
+        if palette is None:
+            palette = rgb.quantize(colors=GIF_COLORS, dither=Image.Dither.NONE)
+        frames.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
     plt.close(figure)
+    path = Path(path)
+    frames[0].save(path, format="GIF", save_all=True, append_images=frames[1:],
+                   duration=round(1000 / fps), loop=0)
     return path
