@@ -71,7 +71,7 @@ from flexmotion.ocp.switches import (
     switch_offsets,
     switch_resolution,
 )
-from flexmotion.ocp.transfer import shared_intervals
+from flexmotion.ocp.transfer import shared_fraction
 
 __all__ = [
     "ESTIMATES",
@@ -314,7 +314,7 @@ def _solve_from(solver: Solver, problem: Problem, guess, share: float | None) ->
     """
     if share is None or not isinstance(guess, Solution) or guess.mesh == solver.mesh:
         return solver.solve(problem, guess=guess)
-    if np.mean(shared_intervals(guess.mesh, solver.mesh) >= 0) < share:
+    if shared_fraction(guess.mesh, solver.mesh) < share:
         return solver.solve(problem, guess=guess)
     first = solver.solve(problem, guess=guess, multipliers=True)
     if first.success:

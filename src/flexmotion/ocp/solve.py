@@ -59,7 +59,7 @@ WARM_START_OPTIONS = {
 # the shared intervals stay at their optimum. On the refined paper case (465 and 467 points,
 # 74 % and 99 % of the intervals shared) 11 and 1 iterations instead of 21 and 19 from the
 # primal point alone; with the options above (μ = 1e-4) the 467-point mesh took 42 and ended
-# 2.6e-6 away in t_f, with 1e-8 pushes and μ 15 and 8.
+# 2.6e-6 away in t_f; with pushes and μ of 1e-8, 11 and 7 iterations, but 3.8e-6 away.
 MESH_WARM_START_OPTIONS = {
     **WARM_START_OPTIONS,
     "warm_start_bound_push": 1e-9,

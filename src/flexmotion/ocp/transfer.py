@@ -31,7 +31,7 @@ import numpy as np
 from flexmotion.errors import ConfigError
 from flexmotion.ocp.mesh import Mesh
 
-__all__ = ["BREAKPOINT_MATCH", "shared_intervals", "transfer"]
+__all__ = ["BREAKPOINT_MATCH", "shared_fraction", "shared_intervals", "transfer"]
 
 #: Two breakpoints (fractions of the horizon) closer than this are the same.
 BREAKPOINT_MATCH = 1e-12
@@ -52,6 +52,11 @@ def shared_intervals(old: Mesh, new: Mesh) -> np.ndarray:
     same &= np.abs(old.breakpoints[j + 1] - new.breakpoints[1:]) <= BREAKPOINT_MATCH
     same &= np.asarray(old.degrees)[j] == np.asarray(new.degrees)
     return np.where(same, j, -1)
+
+
+def shared_fraction(old: Mesh, new: Mesh) -> float:
+    """The fraction of ``new``'s intervals that ``old`` has too (:func:`shared_intervals`)."""
+    return float(np.mean(shared_intervals(old, new) >= 0))
 
 
 def transfer(warm, old_mesh: Mesh, transcription, w0: np.ndarray):

@@ -26,7 +26,7 @@ import numpy as np
 
 from flexmotion import ocp
 from flexmotion.errors import ModelError
-from flexmotion.ocp.transfer import shared_intervals
+from flexmotion.ocp.transfer import shared_fraction
 from flexmotion.planning.accuracy import DynamicsError, driving_errors
 from flexmotion.planning.config import (
     MeshOptions,
@@ -577,9 +577,8 @@ class Planner:
                                               jump=errors.jump, bracket=errors.bracket)
             if mesh.n_points > settings.max_points:
                 return solution, "point_budget"
-            shared = float(np.mean(shared_intervals(solution.mesh, mesh) >= 0))
             new = None
-            if shared >= SHARED_FOR_MULTIPLIERS:
+            if shared_fraction(solution.mesh, mesh) >= SHARED_FOR_MULTIPLIERS:
                 new = self._solve(mesh, problem, solution, history, timings, progress,
                                   kind="mesh, primal-dual start", multipliers=True)
             if new is None or not new.success:  # from the primal point alone
