@@ -606,11 +606,9 @@ def plan_with_retries(planner, move, *, factors: Sequence[float] = RETRY_FACTORS
         The first converged attempt, else the last one.
     """
     for factor in factors:
-        if isinstance(factor, bool) or not isinstance(factor, int | float) or not (
-                math.isfinite(factor) and factor > 0):
+        if not _is_factor(factor):
             raise ConfigError(f"`factors` must be finite numbers > 0, got {factor!r}")
-    if cross_check is not None and (isinstance(cross_check, bool) or not isinstance(
-            cross_check, int | float) or not (math.isfinite(cross_check) and cross_check > 0)):
+    if cross_check is not None and not _is_factor(cross_check):
         raise ConfigError(f"`cross_check` must be a finite number > 0 or None, got "
                           f"{cross_check!r}")
     for key in ("duration", "guess"):
@@ -647,6 +645,12 @@ def _initial_mesh_t_f(result) -> float:
     return float(rows[-1]["t_f_s"])
 
 
+def _is_factor(value) -> bool:
+    """A duration factor: a finite real number > 0 (not a bool)."""
+    return (not isinstance(value, bool) and isinstance(value, int | float)
+            and math.isfinite(value) and value > 0)
+
+
 def cross_check_minimum(planner, move, result, *, factor: float = CROSS_CHECK_FACTOR,
                         progress=None, **plan_options):
     """Check a converged minimum-time plan against a second cold start (see
@@ -657,8 +661,7 @@ def cross_check_minimum(planner, move, result, *, factor: float = CROSS_CHECK_FA
     duration are returned unchanged. ``plan_options`` go to the redone
     :meth:`Planner.plan` (``limits``, ``refine``, ``verify``).
     """
-    if (isinstance(factor, bool) or not isinstance(factor, int | float)
-            or not (math.isfinite(factor) and factor > 0)):
+    if not _is_factor(factor):
         raise ConfigError(f"`factor` must be a finite number > 0, got {factor!r}")
     if (not result.nlp_success or planner.objective.fixed_time
             or result.guess.get("duration_s") is None):
