@@ -18,6 +18,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import argparse  # noqa: E402
 import math  # noqa: E402
+import resource  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 
@@ -46,6 +47,22 @@ def _ipopt_stats(planner: Planner, mesh) -> dict:
             except RuntimeError:  # never evaluated
                 continue
     return {}
+
+
+def _peak_rss_mb() -> float:
+    """The process's peak resident set so far (MB; ``ru_maxrss`` is in kB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _nlp_size(planner: Planner, mesh) -> str:
+    """Variables, constraints and the nonzeros of the Jacobian and Hessian IPOPT gets."""
+    tr = planner._solvers[mesh].transcription
+    n, m = tr.nlp["x"].numel(), tr.nlp["g"].numel()
+    jac, hess = tr.options.get("jac_g"), tr.options.get("hess_lag")
+    if jac is None or hess is None:
+        return f"{n} variables, {m} constraints"
+    return (f"{n} variables, {m} constraints, {jac.sparsity_out(1).nnz()} Jacobian and "
+            f"{hess.sparsity_out(0).nnz()} Hessian nonzeros")
 
 
 def run(label: str, *, refine: bool, formulation: str = "inverse", moves: bool = False,
@@ -92,6 +109,8 @@ def _run(label, params, limits, *, refine, formulation, moves):
                   f"{h['build_time_s']:.2f} | {h['solve_time_s']:.2f} | "
                   f"{1e3 * h['t_f_s']:.4f} | {error} | {path} |")
     print(f"{'per-point function':<28}{point.n_instructions():8d} instructions")
+    print(f"{'final NLP':<28}{_nlp_size(planner, first)}")
+    print(f"{'peak RSS of the process':<28}{_peak_rss_mb():8.0f} MB (so far in this run)")
     stats = _ipopt_stats(planner, first)
     for key in ("t_wall_nlp_hess_l", "t_wall_nlp_jac_g", "t_wall_nlp_g", "t_wall_total"):
         if key in stats:
