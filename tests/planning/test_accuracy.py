@@ -127,3 +127,22 @@ def test_primal_dual_start_reaches_the_primal_starts_optimum(refined, monkeypatc
     assert primal.t_f == pytest.approx(result.t_f, rel=1e-6)  # 1e-7 measured
     dual = [h["iterations"] for h in result.mesh_history]
     assert sum(dual) < sum(h["iterations"] for h in primal.mesh_history)
+
+
+def test_a_planner_keeps_its_start_solver_and_a_few_refined_ones(refined):
+    """Refined meshes differ from move to move; a Planner keeps the starting mesh's Solver
+    (reused by every move) and only the most recently used refined ones, so memory stays
+    bounded over many moves (unbounded, four refined moves took 1.2 GB)."""
+    from flexmotion.planning.planner import REFINED_SOLVERS
+
+    planner, result = refined
+    start = result.mesh_history[0]
+    start_mesh = next(m for m in planner._solvers if m.n_points == start["points"])
+    start_solver = planner._solvers[start_mesh]
+    other = Move(start=PAPER_MOVE.start, goal=(0.1975, Y0, 0.0))
+    for move in (other, PAPER_MOVE):
+        plan = planner.plan(move, verify=False)
+        assert plan.nlp_success and plan.refinement == "tolerance"
+        assert plan.solution.mesh in planner._solvers  # the last plan's meshes are at hand
+    assert planner._solvers[start_mesh] is start_solver
+    assert len(planner._solvers) <= 1 + REFINED_SOLVERS

@@ -82,6 +82,9 @@ SHARED_FOR_MULTIPLIERS = 0.5
 #: Re-centrings of the free final-time box when t_f ends on its lower end (within RTOL).
 TIME_BOX_ROUNDS = 4
 TIME_BOX_RTOL = 1e-6
+#: Refined-mesh Solvers a Planner keeps (least recently used dropped first): one plan's
+#: refinement (four on the paper case) and its back-off re-solves on the last of them.
+REFINED_SOLVERS = 4
 #: IPOPT iterations between two progress lines.
 PROGRESS_EVERY = 10
 #: Planners kept by :func:`planner_for` (each holds built Solvers).
@@ -281,7 +284,7 @@ class Planner:
         self._pose_robot = Robot3RRR(params, modes=1) if rigid else self.robot
         self.problem_builder = PointToPoint(self.robot, limits, self.objective,
                                             formulation=formulation)
-        self._solvers: dict = {}
+        self._solvers: OrderedDict = OrderedDict()  # mesh -> Solver, least recently used first
         self.model_time = time.perf_counter() - start
 
     # ------------------------------------------------------------------ checks
@@ -315,6 +318,7 @@ class Planner:
         last converged solution.
         """
         if mesh in self._solvers:
+            self._solvers.move_to_end(mesh)
             return self._solvers[mesh], 0.0
         options = self.solver_options
         start = ocp.Mesh.uniform(self.mesh_options.intervals, self.mesh_options.degree)
@@ -332,6 +336,12 @@ class Planner:
                             callback=self._on_iteration,
                             compile_derivatives=compile_derivatives)
         self._solvers[mesh] = solver
+        # Refined meshes differ from move to move: keep the starting mesh's Solver and only
+        # the REFINED_SOLVERS most recently used refined ones (each holds its NLP and IPOPT's
+        # workspace, 50–80 MB at ~500 points: four refined moves grew a Planner to 1.2 GB).
+        refined_meshes = [m for m in self._solvers if m != start]
+        for old in refined_meshes[:max(0, len(refined_meshes) - REFINED_SOLVERS)]:
+            del self._solvers[old]
         return solver, solver.build_time
 
     _verbose = False
