@@ -132,7 +132,8 @@ def _run(label, params, limits, *, refine, formulation, moves):
             print(f"  to ({1e3 * move.goal[0]:.1f}, {1e3 * move.goal[1]:.1f}) mm: "
                   f"t_f {1e3 * other.t_f:8.4f} ms, {time.perf_counter() - wall:6.2f} s wall, "
                   f"{time.process_time() - cpu:6.2f} s CPU, build "
-                  f"{other.timings['build']:.2f} s ({other.status})")
+                  f"{other.timings['build']:.2f} s ({other.status}), peak RSS "
+                  f"{_peak_rss_mb():.0f} MB")
     return result
 
 
