@@ -184,6 +184,19 @@ def test_pendulum_swing_up_matches_the_shooting_optimum(pendulum_reference):
     assert np.max(np.abs(located - pendulum_reference[:2])) < 1e-3
 
 
+@pytest.mark.parametrize("share", [None, 0.5])
+def test_a_creeping_switch_stops_the_settling_at_the_reference(pendulum_reference, share):
+    # At tolerance 1e-7 the switch breakpoints followed the NLP's switches by ever smaller
+    # steps (the offset falling by a few per cent per solve): without the creep rule the run
+    # from 10 x 6 took 23 NLPs and ended 1.3e-6 s off in t_f; with primal-dual starts
+    # (1-iteration re-solves) it hit the 25-refinement cap.
+    refinement = Refinement(tolerance=1e-7, max_iterations=25, primal_dual_share=share)
+    solution = solve_adaptive(pendulum(), ocp.Mesh.uniform(10, 6), refinement=refinement)
+    assert solution.refinement.reason == "tolerance"
+    assert abs(solution.final_time - pendulum_reference[2]) < FINAL_TIME_TOL
+    assert len(solution.refinement.iterations) <= 15
+
+
 # -- double integrator: within 1e-7 of the closed form ---------------------------------------
 @pytest.mark.parametrize("v0", [0.0, 0.5])
 @pytest.mark.parametrize("start", [(5, 4), (7, 6), (10, 6)])

@@ -90,6 +90,7 @@ __all__ = [
 
 STALL_RATIO = 0.5  # a raised degree must at least halve an interval's error, else it splits
 MIN_PIECE_FRACTION = 1e-3  # new breakpoints closer than this (of the interval) are merged
+CREEP_RATIO = 0.9  # a switch offset falling by less than 10 % per solve, twice, is creeping
 
 
 def ph_degree_increase(error: float, tolerance: float, degree: int) -> int:
@@ -376,6 +377,29 @@ def _noise_limited(before: MeshIteration, after: MeshIteration) -> bool:
     return bool(np.sign(now[worst]) != np.sign(then[worst]))
 
 
+def _creeping(rows: Sequence[MeshIteration]) -> bool:
+    """Whether the switches crept over the last solves on one mesh instead of converging.
+
+    Three solves on the same degrees with the same switches, the offset falling by less than
+    ``1 - CREEP_RATIO`` each time: the NLP keeps each switch about where the previous
+    solution had it (t_f is flat in a switch time; a restart from that solution's
+    primal-dual point stops in one or two IPOPT iterations), so the breakpoints follow it by
+    ever smaller steps. A converging switch falls by ~0.6 per solve (see
+    :func:`_noise_limited`).
+    """
+    if len(rows) < 3:
+        return False
+    first = rows[0]
+    for before, after in zip(rows, rows[1:], strict=False):
+        if after.mesh.degrees != first.mesh.degrees or len(after.switches) != len(
+            first.switches
+        ) or not first.switches:
+            return False
+        if after.switch_offset <= CREEP_RATIO * before.switch_offset:
+            return False
+    return True
+
+
 def _located(row: MeshIteration, problem: Problem, solution: Solution) -> tuple[Switch, ...]:
     """The switches of a solution from the history (located again, cheaply)."""
     return locate_switches(problem, row.mesh, solution.t, solution.u)
@@ -569,7 +593,9 @@ def solve_adaptive(
         if run and run[-1][0].mesh.degrees != current.degrees:
             run = []
         run.append((row, best))
-        if met and not settled and len(rows) > 1 and _noise_limited(rows[-2], row):
+        if met and not settled and len(rows) > 1 and (
+            _noise_limited(rows[-2], row) or _creeping(rows[-3:])
+        ):
             # Re-solved on the same mesh but for moved switch breakpoints, and the switches
             # turned back: IPOPT's tolerance, not the mesh, decides where they go (t_f is
             # flat in a switch time). Moving on would be a random walk; of the solves on this
