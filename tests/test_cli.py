@@ -139,3 +139,12 @@ def test_batch_subcommand_runs_through_the_main_command(tmp_path, capsys):
     assert (out / "results.sqlite").exists()
     assert main(["batch", str(tmp_path / "missing.toml"), "--out", str(out)]) == EXIT_INPUT
     assert "missing.toml" in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_version_is_the_installed_distributions(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"flexmotion {version('flexmotion')}"

@@ -23,6 +23,7 @@ import math
 import sys
 from pathlib import Path
 
+from flexmotion import __version__
 from flexmotion.errors import ConfigError, FlexmotionError, ModelError, SolveError
 
 __all__ = ["EXIT_FAILED", "EXIT_INPUT", "EXIT_OK", "main"]
@@ -42,6 +43,7 @@ class _ArgumentParser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="flexmotion", description=__doc__.split("\n")[0])
+    parser.add_argument("--version", action="version", version=f"flexmotion {__version__}")
     verbosity = argparse.ArgumentParser(add_help=False)
     group = verbosity.add_mutually_exclusive_group()
     group.add_argument("-q", "--quiet", action="store_true",
