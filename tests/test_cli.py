@@ -65,6 +65,12 @@ def test_plan_writes_readable_outputs(smooth_plan):
                 "objective", "limits", "guess"):
         assert key in summary
     assert summary["verification"]["final_pose_error_m"] < 1e-6
+    from importlib.metadata import version
+
+    import casadi
+
+    assert summary["software"]["flexmotion"] == version("flexmotion")
+    assert summary["software"]["casadi"] == casadi.__version__
     names = sorted(p.name for p in out.iterdir())
     assert names == ["animation.gif", *[f"figure4{c}.png" for c in "abcdef"],
                      "summary.json", "trajectory.csv"]

@@ -214,6 +214,7 @@ class PlanResult:
             "verification": verification,
             "active_constraints": self.active,
             "diagnosis": self.diagnosis,
+            "software": _software_versions(),
         }
 
     def summary_text(self) -> str:
@@ -597,6 +598,16 @@ class Planner:
                 return solution, "nlp_failure"
             solution = new
         return solution, "iteration_limit"
+
+
+def _software_versions() -> dict:
+    """The versions a plan depends on, for the summary (reproducing a plan needs them)."""
+    import casadi
+
+    import flexmotion
+
+    return {"flexmotion": flexmotion.__version__, "casadi": casadi.__version__,
+            "numpy": np.__version__}
 
 
 def _worst_excess(verification) -> dict:
