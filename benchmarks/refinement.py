@@ -34,7 +34,11 @@ from flexmotion.ocp.refine import Refinement, estimate_solution_errors, solve_ad
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "ocp"))
 from references import spring_mass_reference  # noqa: E402  (shooting, no collocation)
-from test_refine_switches import pendulum, pendulum_shooting  # noqa: E402  (shooting too)
+from test_refine_switches import (  # noqa: E402  (shooting too)
+    double_integrator,
+    pendulum,
+    pendulum_shooting,
+)
 
 TOLERANCE = 1e-6  # the paper's mesh accuracy
 BANG_BANG_TOLERANCE = 1e-7  # the mesh tolerance of the peer table's refined rows
@@ -61,18 +65,6 @@ def _switch_error(located, switching) -> float:
     if located.size != len(switching):
         return math.nan
     return float(np.max(np.abs(located - np.asarray(switching))))
-
-
-def double_integrator(v0: float = 0.0) -> ocp.Problem:
-    """Minimum-time double integrator, |u| <= 1, from (0, v0) to rest at x = 1."""
-    return ocp.Problem(
-        states=[ocp.Variable("x"), ocp.Variable("v")],
-        controls=[ocp.Variable("u", lower=-1, upper=1)],
-        dynamics=ocp.Explicit(lambda x, u, t, p: [x[1], u[0]]),
-        final_time=ocp.FreeTime(lower=0.5, upper=10, guess=3),
-        initial_state={"x": 0, "v": v0},
-        final_state={"x": 1, "v": 0},
-    )
 
 
 def double_integrator_reference(v0: float) -> tuple[float, tuple[float, ...]]:
@@ -109,7 +101,8 @@ def spring_mass() -> ocp.Problem:
 # the mid-horizon switch (t_f / 2 by symmetry) and would make those problems trivial.
 CASES = [
     ("hypersensitive", hypersensitive, ocp.Mesh.uniform(10, 4), [(4, 250, 2), (10, 100, 2)]),
-    ("double integrator", double_integrator, ocp.Mesh.uniform(5, 4), [(4, 5, 3), (10, 5, 3)]),
+    ("double integrator", lambda: double_integrator(0.0), ocp.Mesh.uniform(5, 4),
+     [(4, 5, 3), (10, 5, 3)]),
     ("spring-mass", spring_mass, ocp.Mesh.uniform(6, 10), [(4, 7, 3), (10, 7, 3)]),
 ]
 
