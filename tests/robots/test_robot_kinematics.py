@@ -2,6 +2,7 @@
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -241,3 +242,18 @@ def test_mapped_evaluation_matches_pointwise(robot):
     mapped = np.asarray(robot.theta.map(60)(q))
     pointwise = np.column_stack([np.asarray(robot.theta(c)).ravel() for c in q.T])
     np.testing.assert_array_equal(mapped, pointwise)
+
+
+def test_pose_and_flex_rows_invert_coordinates(robot3):
+    """pose_of / flex_of take q apart as coordinates() assembles it, on one q and on columns."""
+    m = np.arange(1.0, robot3.nq - 2.0) * 1e-3
+    q = robot3.coordinates(START, m)
+    np.testing.assert_array_equal(robot3.pose_of(q), START)
+    np.testing.assert_array_equal(robot3.flex_of(q), m)
+    columns = np.stack([q, 2.0 * q], axis=1)
+    np.testing.assert_array_equal(robot3.flex_of(columns)[:, 1], 2.0 * m)
+    # The animation's tip deflections from these rows are the model's own δ_i.
+    from flexmotion.report.animation import _tip_deflections
+
+    model = np.asarray(robot3._tip_deflections(ca.DM(q))).ravel()
+    np.testing.assert_allclose(_tip_deflections(robot3, q[:, None])[:, 0], model, rtol=1e-14)

@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from flexmotion.planning.guess import evaluate  # noqa: E402
+from flexmotion.planning.layout import StateLayout  # noqa: E402
 
 __all__ = ["animate_plan", "exaggeration_for", "robot_drawing"]
 
@@ -38,7 +39,7 @@ def _tip_deflections(robot, q: np.ndarray) -> np.ndarray:
     """δ_i (m) for each link, (3, n_t)."""
     if robot.rigid:
         return np.zeros((3, q.shape[1]))
-    m = q[3:].reshape(robot.modes, 3, -1)  # mode-major
+    m = np.asarray(robot.flex_of(q)).reshape(robot.modes, 3, -1)  # mode-major
     tip = robot.geometry.l1**2 * np.asarray(robot.shapes.tip)
     return np.einsum("k,kin->in", tip, m)
 
@@ -107,7 +108,7 @@ def animate_plan(result, path: str | Path, *, exaggeration: float | None = None,
     robot, solution = result.robot, result.solution
     t = np.linspace(0.0, result.t_f, FRAMES)
     states = np.asarray(solution(t), dtype=float).reshape(-1, t.size)
-    q = states[3:3 + robot.nq]
+    q = StateLayout.of(robot).q(states)
     theta = evaluate(robot.theta, q)
     scale = exaggeration_for(robot, q) if exaggeration is None else float(exaggeration)
 

@@ -396,6 +396,14 @@ class Robot3RRR(PoseHelpers):
             raise ConfigError(f"m must have {self.nq - 3} entries (3·modes), got {m.size}")
         return np.concatenate([eta, m])
 
+    def pose_of(self, q):
+        """The pose rows (x, y, φ) of q (nq, …): the inverse of :meth:`coordinates`'s η."""
+        return q[:3]
+
+    def flex_of(self, q):
+        """The flexible rows m of q (nq, …), mode-major (3 × modes rows)."""
+        return q[3:]
+
     def natural_frequencies(
         self, q0, *, motors: Literal["locked", "free"] = "locked"
     ) -> np.ndarray:

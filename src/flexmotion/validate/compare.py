@@ -198,7 +198,8 @@ class ModelResponse:
     @classmethod
     def of(cls, robot, q: np.ndarray) -> ModelResponse:
         """The response of a flexmotion model from its coordinates q (nq, n_t)."""
-        return cls(pose=q[:3], root_strain=np.asarray(robot.root_strain.map(q.shape[1])(q)))
+        strain = np.asarray(robot.root_strain.map(q.shape[1])(q))
+        return cls(pose=robot.pose_of(q), root_strain=strain)
 
 
 @dataclass(frozen=True)
