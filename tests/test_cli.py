@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import json
-import tomllib
 from pathlib import Path
 
 import pytest
-import tomli_w
 
 from flexmotion.cli import EXIT_FAILED, EXIT_INPUT, EXIT_OK, main
 from flexmotion.planning.outputs import read_csv
 from flexmotion.planning.table import LEGACY_COLUMNS, legacy_columns
+from paper_configs import paper_case_config
 
-EXAMPLE = Path(__file__).parents[1] / "examples" / "paper_case.toml"
 CSV_COLUMNS = ["t_s", "x_mm", "y_mm", "phi_deg", "xd_mm_s", "yd_mm_s",
                "theta1_rad", "theta2_rad", "theta3_rad", "speed1_rpm", "speed2_rpm",
                "speed3_rpm", "tau1_Nm", "tau2_Nm", "tau3_Nm", "kappa1_1_m", "kappa2_1_m",
@@ -22,15 +20,11 @@ assert list(LEGACY_COLUMNS) == CSV_COLUMNS  # the earlier names stay reachable
 
 
 def write_config(tmp_path: Path, **changes) -> Path:
-    """The paper case on a small mesh, with some tables changed."""
-    data = tomllib.loads(EXAMPLE.read_text())
-    data["mesh"].update(intervals=4, degree=6, refine=False)
-    data["output"].update(animation=False)
+    """The paper case on a small mesh (4 × 6, fixed), with some tables changed."""
+    tables = {"mesh": {"intervals": 4, "degree": 6, "refine": False}}
     for table, values in changes.items():
-        data.setdefault(table, {}).update(values)
-    path = tmp_path / "case.toml"
-    path.write_text(tomli_w.dumps(data))
-    return path
+        tables.setdefault(table, {}).update(values)
+    return paper_case_config(tmp_path, **tables)
 
 
 def one_error_line(capsys) -> str:
