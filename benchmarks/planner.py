@@ -43,6 +43,16 @@ def _built(planner: Planner, mesh):
     return next(solver for key, solver in planner.pool._solvers.items() if key[1] == mesh)
 
 
+def _rows(planner: Planner, history: dict) -> str:
+    """The constraint rows of a history row's NLP, and those its screen kept."""
+    for solver in planner.pool._solvers.values():
+        if solver.mesh.n_points == history["points"] and \
+                solver.mesh.n_intervals == history["intervals"]:
+            total = solver.transcription.nlp["g"].numel()
+            return str(total) if solver.screen is None else f"{total} ({solver.screen.n_kept})"
+    return ""
+
+
 def _ipopt_stats(planner: Planner, mesh) -> dict:
     """IPOPT's timing statistics of the last solve on ``mesh`` (CasADi ``stats()``)."""
     solver = _built(planner, mesh)
@@ -155,23 +165,25 @@ def _nlp_size(planner: Planner, mesh) -> str:
 
 
 def run(label: str, *, refine: bool, formulation: str = "inverse", moves: bool = False,
-        dual_start: bool = True):
+        dual_start: bool = True, screening: bool = True):
     params, limits = reference_parameters()
-    shared = planner_module.PRIMAL_DUAL_SHARE
+    shared, screen = planner_module.PRIMAL_DUAL_SHARE, planner_module.PATH_SCREENING
     if not dual_start:
         planner_module.PRIMAL_DUAL_SHARE = None
+    if not screening:
+        planner_module.PATH_SCREENING = None
     try:
         return _run(label, params, limits, refine=refine, formulation=formulation, moves=moves)
     finally:
-        planner_module.PRIMAL_DUAL_SHARE = shared
+        planner_module.PRIMAL_DUAL_SHARE, planner_module.PATH_SCREENING = shared, screen
 
 
 def _run(label, params, limits, *, refine, formulation, moves):
-    cpu, wall = time.process_time(), time.perf_counter()
+    cpu, wall = _cpu(), time.perf_counter()
     planner = Planner(params, limits, mesh=MeshOptions(refine=refine), formulation=formulation)
     model = time.perf_counter() - wall
     result = planner.plan(PAPER_MOVE, verify=False)
-    cpu_first, wall_first = time.process_time() - cpu, time.perf_counter() - wall
+    cpu_first, wall_first = _cpu() - cpu, time.perf_counter() - wall
     t = result.timings
     first = result.solution.mesh
     point = _built(planner, planner.start_mesh).transcription.point
@@ -181,22 +193,22 @@ def _run(label, params, limits, *, refine, formulation, moves):
     print(f"{'IPOPT solve(s)':<28}{t['solve']:8.2f} s wall (CPU: the total below)")
     print(f"{'first move, total':<28}{wall_first:8.2f} s wall {cpu_first:8.2f} s CPU "
           f"(build + solve {t['build'] + t['solve']:.2f} s)")
-    print(f"{'t_f':<28}{1e3 * result.t_f:8.4f} ms  ({result.status})")
+    print(f"{'t_f':<28}{1e3 * result.t_f:12.7f} ms  ({result.status})")
     print(f"{'mesh solves':<28}{len(result.mesh_history):8d}  final {first.n_intervals} "
           f"intervals / {first.n_points} points; refinement: {result.refinement}")
     print(f"{'IPOPT iterations':<28}" + ", ".join(str(h["iterations"])
                                                 for h in result.mesh_history))
     if refine:
         print("| mesh | intervals | points | IPOPT its | build s | solve s | t_f ms | "
-              "dynamics error | limit overshoot |")
-        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+              "dynamics error | limit overshoot | NLP rows (screened) |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         for k, h in enumerate(result.mesh_history):
             error = "" if h["max_error"] is None else f"{h['max_error']:.2e}"
             path = h.get("max_path_excess")
             path = "" if path is None else f"{path:.2e}"
             print(f"| {k} | {h['intervals']} | {h['points']} | {h['iterations']} | "
                   f"{h['build_time_s']:.2f} | {h['solve_time_s']:.2f} | "
-                  f"{1e3 * h['t_f_s']:.4f} | {error} | {path} |")
+                  f"{1e3 * h['t_f_s']:.4f} | {error} | {path} | {_rows(planner, h)} |")
     print(f"{'per-point function':<28}{point.n_instructions():8d} instructions")
     print(f"{'final NLP':<28}{_nlp_size(planner, first)}")
     print(f"{'peak RSS of the process':<28}{_peak_rss_mb():8.0f} MB (so far in this run)")
@@ -236,6 +248,9 @@ def main(argv=None) -> int:
                         help="only the stages of `flexmotion plan` on the paper case")
     parser.add_argument("--baseline", action="store_true",
                         help="with --refine: again with primal starts on the refined meshes")
+    parser.add_argument("--no-screening", action="store_true",
+                        help="with --refine: again with every path row on the refined meshes "
+                        "(the planner before path-row screening), first")
     parser.add_argument("--fresh-cache", action="store_true",
                         help="an empty compiled-derivative cache (FLEXMOTION_CACHE_DIR)")
     args = parser.parse_args(argv)
@@ -249,6 +264,9 @@ def main(argv=None) -> int:
         return 0
     run("paper case, fixed 6 x 10 mesh", refine=False, moves=args.moves)
     if args.refine:
+        if args.no_screening:
+            run("baseline: refined, every path row", refine=True, moves=args.moves,
+                screening=False)
         run("paper case, refined to 1e-6", refine=True, moves=args.moves)
         if args.baseline:
             run("baseline: refined, primal starts only (compiled code already loaded)",

@@ -11,6 +11,7 @@ from typing import Any, Literal
 
 from flexmotion.errors import ConfigError
 from flexmotion.ocp.derivatives import COMPILE_DERIVATIVES
+from flexmotion.ocp.screening import check_margin
 from flexmotion.ocp.transcription import DERIVATIVES, STATE_DERIVATIVES
 
 __all__ = ["DEFAULT_MAX_ITERATIONS", "DEFAULT_TOLERANCE", "SolverOptions"]
@@ -58,6 +59,11 @@ class SolverOptions:
         :func:`flexmotion.ocp.transcription.transcribe`): "auto" on meshes large enough to
         be worth it; "prefetch" also starts compiling in the background on a smaller mesh,
         for the larger meshes that follow (mesh refinement); "never" keeps CasADi's VM.
+    path_screening : float, optional
+        A Solver built from a Solution on another mesh leaves out the inequality path rows
+        whose slack at that guess exceeds this margin (scaled units: 0.1 = 10 % of the
+        bound) and checks them after each solve, re-solving with any that fail
+        (:mod:`flexmotion.ocp.screening`). None (default): every row.
     """
 
     derivatives: Literal["structured", "casadi"] = "structured"
@@ -72,6 +78,7 @@ class SolverOptions:
     ipopt_options: tuple[tuple[str, Any], ...] = ()
     state_derivatives: Literal["auto", "lifted", "eliminated"] = "auto"
     compile_derivatives: Literal["auto", "prefetch", "never"] = "auto"
+    path_screening: float | None = None
 
     def __post_init__(self):
         ipopt = self.ipopt_options
@@ -119,6 +126,7 @@ class SolverOptions:
                 f"`compile_derivatives` must be one of {COMPILE_DERIVATIVES}, "
                 f"got {self.compile_derivatives!r}"
             )
+        check_margin(self.path_screening)
         threads = self.threads
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
             raise ConfigError(f"`threads` must be an integer ≥ 1, got {threads!r}")

@@ -21,6 +21,7 @@ from flexmotion.errors import ConfigError, raise_if_interrupted
 from flexmotion.ocp.mesh import Mesh
 from flexmotion.ocp.options import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE, SolverOptions
 from flexmotion.ocp.problem import Problem
+from flexmotion.ocp.screening import RowScreen, solve_screened
 from flexmotion.ocp.solution import (
     SUCCESS_STATUSES,
     Solution,
@@ -335,7 +336,7 @@ class Solver:
             raise ConfigError(f"`mesh` must be a Mesh, got {type(mesh).__name__}")
         self.options = options
         ipopt_options = options.ipopt
-        verbose, callback = options.verbose, options.callback
+        verbose = options.verbose
         start = time.perf_counter()
         self.problem = problem
         self.mesh = mesh
@@ -374,25 +375,60 @@ class Solver:
         ipopt.update(ipopt_options)
         opts = {"ipopt": ipopt, "print_time": bool(verbose), "error_on_fail": False}
         opts.update(self.transcription.options)
-        self._callback = None
-        if callback is not None:
-            tr = self.transcription
-            self._callback = _IterationCallback(
-                callback, tr.layout.size, tr.nlp["g"].numel(), tr.scales.objective
-            )
-            opts["iteration_callback"] = self._callback
         self._opts = opts
         self._user_ipopt = ipopt_options
+        self.screen: RowScreen | None = None  # path rows left out (options.path_screening)
+        if options.path_screening is not None and isinstance(guess, Solution):
+            tr = self.transcription
+            _, _, lbg, ubg = tr.bounds(problem)
+            values = np.asarray(self._constraints()(_packed(tr, mesh, g))).ravel()
+            self.screen = RowScreen.at_point(tr, values, lbg, ubg, options.path_screening)
         try:
-            self._nlpsol = ca.nlpsol("flexmotion_ocp", "ipopt", self.transcription.nlp, opts)
+            self.rescreen(self.screen)
         except RuntimeError as exc:  # IPOPT rejected an option: say which, in one line
             raise ConfigError(
                 f"`ipopt_options` {self._user_ipopt!r}: IPOPT rejected them "
                 f"({_ipopt_reason(str(exc))})"
             ) from None
-        self._warm_nlpsols: dict = {}
         self.build_time = time.perf_counter() - start
         self._built_reported = False
+
+    def _constraints(self) -> ca.Function:
+        """w -> g of the full NLP (scaled), built on first use."""
+        if getattr(self, "_g_function", None) is None:
+            nlp = self.transcription.nlp
+            self._g_function = ca.Function("g", [nlp["x"]], [nlp["g"]])
+        return self._g_function
+
+    def _make_nlpsol(self, name: str, opts: dict):
+        """IPOPT on the NLP, or on its screened rows (:mod:`flexmotion.ocp.screening`)."""
+        tr = self.transcription
+        if self.screen is None:
+            return ca.nlpsol(name, "ipopt", tr.nlp, opts)
+        nlp, derivatives = self.screen.nlp(tr)
+        return ca.nlpsol(name, "ipopt", nlp, {**opts, **derivatives})
+
+    def rescreen(self, screen: RowScreen | None) -> None:
+        """Solve with these path rows from now on (rebuilds the nlpsols, ~ms)."""
+        self.screen = screen
+        if self.options.callback is not None:
+            tr = self.transcription
+            n_g = tr.nlp["g"].numel() if screen is None else screen.n_kept
+            self._callback = _IterationCallback(
+                self.options.callback, tr.layout.size, n_g, tr.scales.objective
+            )
+            self._opts["iteration_callback"] = self._callback
+        else:
+            self._callback = None
+        self._nlpsol = self._make_nlpsol("flexmotion_ocp", self._opts)
+        self._warm_nlpsols: dict = {}
+
+    def nlpsol_for(self, kind: str | None, lbg: np.ndarray, ubg: np.ndarray):
+        """The nlpsol of a solve (None the cold one, "same" or "mesh" a warm one), its
+        progress callback reset to the constraint bounds ``lbg``, ``ubg`` it is given."""
+        if self._callback is not None:
+            self._callback.bounds, self._callback.iteration = (lbg, ubg), -1
+        return self._nlpsol if kind is None else self._warm_solver(kind)
 
     def _warm_solver(self, kind: str = "same"):
         """The same NLP with IPOPT's warm-start options (built on first use, ~ms).
@@ -406,9 +442,7 @@ class Solver:
             ipopt.update(WARM_START_OPTIONS if kind == "same" else MESH_WARM_START_OPTIONS)
             ipopt.update(self._user_ipopt)
             opts["ipopt"] = ipopt
-            self._warm_nlpsols[kind] = ca.nlpsol(
-                f"flexmotion_ocp_warm_{kind}", "ipopt", self.transcription.nlp, opts
-            )
+            self._warm_nlpsols[kind] = self._make_nlpsol(f"flexmotion_ocp_warm_{kind}", opts)
         return self._warm_nlpsols[kind]
 
     def solve(
@@ -451,26 +485,24 @@ class Solver:
         warm = guess.warm_start if isinstance(guess, Solution) else None
         if warm is not None and warm[0] is tr:
             # A solution of this very NLP: restart IPOPT from its primal-dual point.
-            nlpsol, args = (
-                self._warm_solver(),
-                {"x0": warm[1], "lam_x0": warm[2], "lam_g0": warm[3]},
-            )
+            kind, args = "same", {"x0": warm[1], "lam_x0": warm[2], "lam_g0": warm[3]}
         else:
-            g = initial_guess(problem, self.mesh, guess)
-            wscale = tr.scales.variables(tr.layout)
-            v0 = _guess_derivative(self.mesh, g["x"], g["tf"] - g["t0"])
-            w0 = tr.layout.pack(g["t0"], g["tf"], g["p"], g["x"], v0, g["u"]) / wscale
-            nlpsol, args = self._nlpsol, {"x0": w0}
+            w0 = _packed(tr, self.mesh, initial_guess(problem, self.mesh, guess))
+            kind, args = None, {"x0": w0}
             if multipliers and warm is not None:
                 w0, lam_x0, lam_g0, _ = transfer(warm, guess.mesh, tr, w0)
-                nlpsol = self._warm_solver("mesh")
-                args = {"x0": w0, "lam_x0": lam_x0, "lam_g0": lam_g0}
-        if self._callback is not None:
-            self._callback.bounds, self._callback.iteration = (lbg, ubg), -1
+                kind, args = "mesh", {"x0": w0, "lam_x0": lam_x0, "lam_g0": lam_g0}
+        bounds = {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         start = time.perf_counter()
-        result = nlpsol(lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
+        if self.screen is None:
+            nlpsol = self.nlpsol_for(kind, lbg, ubg)
+            result = nlpsol(**bounds, **args)
+            stats = nlpsol.stats()
+        else:
+            result, stats = solve_screened(self, kind, bounds, args,
+                                           constraints=self._constraints(),
+                                           tolerance=self.options.tolerance)
         solve_time = time.perf_counter() - start
-        stats = nlpsol.stats()
         raise_if_interrupted()  # CasADi turns Ctrl-C in IPOPT into a failed solve
         build_time = 0.0 if self._built_reported else self.build_time
         self._built_reported = True
@@ -523,6 +555,13 @@ class Solver:
                 np.asarray(result["lam_g"]).ravel(),
             ),
         )
+
+
+def _packed(tr: Transcription, mesh: Mesh, g: dict) -> np.ndarray:
+    """The scaled decision vector of an unscaled guess (:func:`initial_guess`)."""
+    v0 = _guess_derivative(mesh, g["x"], g["tf"] - g["t0"])
+    return tr.layout.pack(g["t0"], g["tf"], g["p"], g["x"], v0, g["u"]) / tr.scales.variables(
+        tr.layout)
 
 
 def _pool():

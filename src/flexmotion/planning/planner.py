@@ -81,6 +81,10 @@ REFINED_IPOPT = {"bound_mult_init_method": "mu-based", "constr_mult_init_max": 0
 #: first two keep 0 and 10 %, where the transferred multipliers cost iterations (34 and 29
 #: instead of 16 and 19). None: always the primal point.
 PRIMAL_DUAL_SHARE = 0.5
+#: ``SolverOptions.path_screening`` of the refined meshes: path inequalities whose slack at
+#: the last mesh's solution exceeds this share of their bound are left out of the NLP and
+#: checked after the solve (:mod:`flexmotion.ocp.screening`). None: every row.
+PATH_SCREENING: float | None = 0.1
 #: Re-centrings of the free final-time box when t_f ends on its lower end (within RTOL).
 TIME_BOX_ROUNDS = 4
 TIME_BOX_RTOL = 1e-6
@@ -242,16 +246,18 @@ class Planner:
         last converged solution.
         """
         options = self.solver_options
-        iterations, refined = options.max_iterations, {}
+        iterations, refined, screening = options.max_iterations, {}, None
         if mesh != self.start_mesh:
             iterations, refined = min(iterations, REFINED_MAX_ITERATIONS), REFINED_IPOPT
+            screening = PATH_SCREENING
         # With refinement ahead, the starting mesh (too small to be worth compiling) starts
         # compiling the per-point derivatives in the background for the refined meshes.
         return ocp.SolverOptions(
             expand=self.expand, tolerance=options.tolerance, max_iterations=iterations,
             verbose=self._verbose, callback=self._on_iteration,
             ipopt_options={**PLANNER_IPOPT, **refined, **dict(options.ipopt)},
-            compile_derivatives="prefetch" if self.mesh_options.refine else "auto")
+            compile_derivatives="prefetch" if self.mesh_options.refine else "auto",
+            path_screening=screening)
 
     def solver(self, mesh: ocp.Mesh, problem, guess) -> tuple[ocp.Solver, float]:
         """The Solver for ``mesh`` from the pool, built on first use; and its build time (s)."""
