@@ -132,6 +132,29 @@ def test_primal_dual_start_reaches_the_primal_starts_optimum(refined, monkeypatc
     assert sum(dual) < sum(h["iterations"] for h in primal.mesh_history)
 
 
+def test_refined_nlps_leave_far_path_rows_out_and_the_plan_holds_them_all(refined):
+    """A refined mesh's NLP carries only the path inequalities near their bounds at the last
+    mesh's solution (flexmotion.ocp.screening); the dropped rows are checked at the solution:
+    every row of the full NLP, the dropped ones too, holds there to the NLP's tolerance."""
+    import casadi as ca
+
+    planner, result = refined
+    solution = result.solution
+    options = planner.nlp_options(solution.mesh)
+    solver, build = planner.pool.get(solution.problem, solution.mesh, options)
+    assert build == 0.0  # the plan's own Solver
+    tr, screen = solver.transcription, solver.screen
+    rows = tr.nlp["g"].numel()
+    assert screen is not None and screen.n_kept < 0.75 * rows  # 52 % kept at 1e-6
+    values = np.asarray(ca.Function("g", [tr.nlp["x"]], [tr.nlp["g"]])(
+        solution.warm_start[1])).ravel()
+    _, _, lbg, ubg = tr.bounds(solution.problem)
+    dropped = ~screen.keep
+    assert np.all(values[dropped] <= ubg[dropped] + options.tolerance)
+    assert np.all(values[dropped] >= lbg[dropped] - options.tolerance)
+    assert not np.any(np.asarray(solution.warm_start[3])[dropped])  # their multipliers
+
+
 def test_a_planner_keeps_its_start_solver_and_a_few_refined_ones(refined):
     """Refined meshes differ from move to move; a Planner keeps the starting mesh's Solver
     (reused by every move) and only the most recently used refined ones, so memory stays
