@@ -377,6 +377,7 @@ class Solver:
         opts.update(self.transcription.options)
         self._opts = opts
         self._user_ipopt = ipopt_options
+        self._g_function: ca.Function | None = None  # w -> g, built on first use
         self.screen: RowScreen | None = None  # path rows left out (options.path_screening)
         if options.path_screening is not None and isinstance(guess, Solution):
             tr = self.transcription
@@ -395,7 +396,7 @@ class Solver:
 
     def _constraints(self) -> ca.Function:
         """w -> g of the full NLP (scaled), built on first use."""
-        if getattr(self, "_g_function", None) is None:
+        if self._g_function is None:
             nlp = self.transcription.nlp
             self._g_function = ca.Function("g", [nlp["x"]], [nlp["g"]])
         return self._g_function
