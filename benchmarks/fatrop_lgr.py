@@ -140,7 +140,7 @@ def _timed(label, solver, args, final_time) -> str:
     result = solver(**args)
     cpu, wall = _cpu() - cpu, time.perf_counter() - wall
     stats = solver.stats()
-    status = stats.get("return_status", stats.get("success"))
+    status = stats.get("unified_return_status", stats.get("return_status"))
     iterations = int(stats.get("iter_count", 0))
     return (f"| {label} | {cpu:.3f} | {wall:.3f} | {iterations} "
             f"({1e3 * cpu / max(iterations, 1):.1f} ms CPU each) | "

@@ -320,17 +320,6 @@ def _path_function(problem: Problem) -> tuple | None:
     return function, np.concatenate(lower), np.concatenate(upper), np.concatenate(scale)
 
 
-def _path_violation(path, x, u, t, p) -> float:
-    """Largest relative path-constraint violation over the given points.
-
-    Relative to ``1 + |bound|``, or to the constraint's own ``scale`` where that is larger
-    (an equality row such as an inverse-dynamics residual has bound 0 but a typical size).
-    """
-    function, lower, upper, scale = path
-    g = np.asarray(function.map(t.size)(x, u, t[None, :], np.tile(p[:, None], t.size)))
-    return _bound_violation(g, lower, upper, scale)
-
-
 def _bound_violation(
     g: np.ndarray, lower: np.ndarray, upper: np.ndarray, scale: np.ndarray | None = None
 ) -> float:
@@ -580,13 +569,17 @@ def estimate_errors(
     bracket = np.repeat(mesh.breakpoints[:-1, None], 2, axis=1)
     u_range = np.ptp(u[:, : mesh.n_points], axis=1) if problem.n_u else np.zeros(0)
     u_range = np.maximum(u_range, np.finfo(float).tiny)
+    # the dynamics and path rows at every interval's fine points in one call each (one call
+    # per interval cost 190 of the 470 ms of an estimate on the 467-point robot mesh)
+    xdots, path_rows = _at_fine_points(mesh, t, x, u, p, derivative, path, u_bounds)
     for k, degree in enumerate(mesh.degrees):
         nodes = mesh.interval_nodes(k)
         state = x[:, nodes]
         control = u[:, mesh.offsets[k] : mesh.offsets[k + 1]]
         start, end = float(t[nodes.start]), float(t[nodes.stop - 1])
         collocation[k], t_fine, x_fine, u_fine = collocation_error(
-            (start, end), state, control, derivative, control_bounds=u_bounds
+            (start, end), state, control, lambda xs, us, ts, k=k: xdots[k],
+            control_bounds=u_bounds
         )
         violation[k] = _bound_violation(x_fine, *x_bounds)
         if costate is not None and not _bound_active(state, *x_bounds):
@@ -600,9 +593,7 @@ def estimate_errors(
                 control_bounds=u_bounds,
             )
         if path is not None:
-            violation[k] = max(
-                violation[k], _path_violation(path, x_fine[:, :-1], u_fine, t_fine[:-1], p)
-            )
+            violation[k] = max(violation[k], _bound_violation(path_rows[k], *path[1:]))
         if problem.n_u and degree > 1:
             relative = np.abs(np.diff(control, axis=1)) / u_range[:, None]
             row, j = np.unravel_index(int(np.argmax(relative)), relative.shape)
@@ -640,6 +631,26 @@ def estimate_errors(
         bracket=bracket,
         costate=costate,
     )
+
+
+def _at_fine_points(mesh, t, x, u, p, derivative, path, u_bounds) -> tuple[list, list]:
+    """Per interval, ẋ and the path rows at the fine points :func:`collocation_error` uses."""
+    inputs = []
+    for k, degree in enumerate(mesh.degrees):
+        nodes = mesh.interval_nodes(k)
+        to_fine, controls_to_fine = _fine_matrices(degree)
+        u_fine = u[:, mesh.offsets[k] : mesh.offsets[k + 1]] @ controls_to_fine
+        u_fine = np.clip(u_fine, u_bounds[0][:, None], u_bounds[1][:, None])
+        start, end = float(t[nodes.start]), float(t[nodes.stop - 1])
+        t_fine = start + (end - start) * (fine_points(degree)[:-1] + 1.0) / 2.0
+        inputs.append(((x[:, nodes] @ to_fine)[:, :-1], u_fine, t_fine))
+    xs, us, ts = (np.hstack([a[i] for a in inputs]) for i in range(3))
+    ends = np.cumsum([a[2].size for a in inputs])[:-1]
+    xdots = np.split(derivative(xs, us, ts), ends, axis=1)
+    if path is None:
+        return xdots, [None] * len(inputs)
+    rows = np.asarray(path[0].map(ts.size)(xs, us, ts[None, :], np.tile(p[:, None], ts.size)))
+    return xdots, np.split(rows, ends, axis=1)
 
 
 def _bound_active(state: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
