@@ -2,13 +2,15 @@
 
 Run with ``OPENBLAS_NUM_THREADS=1 python benchmarks/planner.py`` (``--refine`` adds the refined
 run, ``--baseline`` the refined run again with every refined mesh started from the primal
-point alone (the planner before its primal-dual start), ``--fresh-cache`` an empty
-compiled-derivative cache (the first run on a machine), ``--implicit`` the implicit-dynamics
+point alone (the planner before its primal-dual start), ``--no-screening`` the refined run
+first with every path row on the refined meshes (the planner before path-row screening; the
+table's last column gives each NLP's rows and those its screen kept), ``--fresh-cache`` an
+empty compiled-derivative cache (the first run on a machine), ``--implicit`` the implicit-dynamics
 formulation for comparison, ``--moves`` the next-move times on moves across the workspace,
 ``--plan`` the stages of ``flexmotion plan examples/paper_case.toml``: planning with its
 cross-check, Figure 4, the comparison with the baselines, its figures, the GIF).
-Prints tables; wall and CPU (process) time are both given because the machine is shared: CPU
-time is the cost, wall time what a user waits.
+Prints tables; wall and CPU (process and children) time are both given because the machine
+is shared: CPU time is the cost, wall time what a user waits.
 """
 
 from __future__ import annotations
