@@ -16,6 +16,7 @@ import pytest
 from flexmotion import ocp
 from flexmotion.planning import MeshOptions, Move, Planner
 from flexmotion.planning.accuracy import DynamicsError, driving_errors
+from flexmotion.planning.planner import PATH_SCREENING
 from flexmotion.robots import reference_parameters
 
 Y0 = 0.1875 / math.sqrt(3)
@@ -23,7 +24,7 @@ PAPER_MOVE = Move(start=(0.1875, Y0, 0.0), goal=(0.2175, Y0, 0.0))
 TOLERANCE, PATH_TOLERANCE = 1e-4, 1e-3  # 1e-6 takes ~15 s here (benchmarks/planner.py)
 # The planner's settings for refined meshes (planning/planner.py): degrees 4..8, aimed 10x
 # below the tolerance, primal-dual starts at half the intervals shared, at most 300 IPOPT
-# iterations and its refined-mesh IPOPT options.
+# iterations, its refined-mesh IPOPT options and its path-row screening.
 REFINED_IPOPT = {
     "mumps_pivtol": 1e-3,
     "mumps_pivot_order": 0,
@@ -55,7 +56,8 @@ def test_the_pipeline_refines_the_robot_as_the_planner_does(plans):
     pipeline = ocp.RefinementPipeline(
         refinement=ocp.Refinement(tolerance=TOLERANCE, min_degree=4, max_degree=8, margin=10.0,
                                   primal_dual_share=0.5, switches=False),
-        refined_options=ocp.SolverOptions(max_iterations=300, ipopt_options=REFINED_IPOPT),
+        refined_options=ocp.SolverOptions(max_iterations=300, ipopt_options=REFINED_IPOPT,
+                                          path_screening=PATH_SCREENING),
         estimate=estimate,
         on_step=steps.append,
     )
