@@ -28,8 +28,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.suite",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--problems", nargs="+", choices=[p.name for p in PROBLEMS])
-    parser.add_argument("--modes", nargs="+", choices=("fixed", "refined", "floor"),
-                        default=["fixed", "refined", "floor"])
+    parser.add_argument("--modes", nargs="+",
+                        choices=("fixed", "refined", "floor", "floor_refined"),
+                        default=["fixed", "refined", "floor", "floor_refined"])
     parser.add_argument("--fast", action="store_true", help="only the fast subset")
     parser.add_argument("--json", help="write the rows to this file")
     args = parser.parse_args(argv)
@@ -53,7 +54,7 @@ def main(argv=None) -> int:
     if args.json:
         with open(args.json, "w") as handle:
             json.dump([asdict(r) for r in rows], handle, indent=1)
-    return 0 if all(r.within for r in rows if r.mode != "floor") else 1
+    return 0 if all(r.within for r in rows if not r.mode.startswith("floor")) else 1
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@ For every problem of :mod:`benchmarks.suite.catalog`: one ``solve_adaptive`` fro
 default starting mesh with default options ("refined"); then, on the mesh it ended on as a
 fixed mesh, one cold solve from the same guess ("fixed") and the plain-CasADi floor
 (:mod:`benchmarks.peers.floor_ocp`) where it can read the problem (explicit dynamics, no
-static parameters, no boundary constraints) ("floor"). Each row gives the
+static parameters, no boundary constraints) ("floor"); and the floor once more, cold, on
+every mesh the refinement solved ("floor_refined": the same meshes as the refined row, the
+floor's time for that sequence). Each row gives the
 objective error against the published optimum, the t_f error where one is published, NLPs,
 points, IPOPT iterations, CPU seconds (process) and wall seconds.
 """
@@ -36,7 +38,7 @@ class Row:
     """One solve of one problem."""
 
     problem: str
-    mode: str  # "fixed", "refined" or "floor"
+    mode: str  # "fixed", "refined", "floor" or "floor_refined"
     objective: float
     error: float  # |J - J*|
     within: bool  # error <= half a unit of the last published digit
@@ -98,6 +100,12 @@ def refined_row(spec: SuiteProblem, refinement: ocp.Refinement | None = None,
                 mesh: ocp.Mesh | None = None) -> tuple[Row, ocp.Mesh]:
     """``solve_adaptive`` from the default starting mesh (or ``mesh``); the row and the mesh
     it ended on."""
+    row, final, _ = _refined_with_meshes(spec, refinement, options, mesh)
+    return row, final
+
+
+def _refined_with_meshes(spec, refinement=None, options=None, mesh=None):
+    """The refined row, the mesh it ended on, and every mesh it solved."""
     problem = spec.build()
     guess = spec.initial_guess(problem)
 
@@ -113,7 +121,7 @@ def refined_row(spec: SuiteProblem, refinement: ocp.Refinement | None = None,
               len(history.iterations), solution.mesh.n_points,
               sum(r.nlp_iterations for r in history.iterations), cpu, wall,
               str(history.reason), history.message)
-    return row, solution.mesh
+    return row, solution.mesh, [it.mesh for it in history.iterations]
 
 
 def floor_readable(problem: ocp.Problem) -> bool:
@@ -148,18 +156,38 @@ def floor_row(spec: SuiteProblem, mesh: ocp.Mesh | None = None) -> Row | None:
                "Solve_Succeeded" if result.success else "failed")
 
 
-def run_problem(spec: SuiteProblem, *, modes=("fixed", "refined", "floor"), refinement=None,
-                options=None) -> list[Row]:
+def floor_sequence_row(spec: SuiteProblem, meshes: list[ocp.Mesh]) -> Row | None:
+    """The plain-CasADi floor solved cold on each of ``meshes`` in turn (the meshes a
+    refinement solved): CPU, wall and iterations summed, the objective of the last."""
+    rows = [floor_row(spec, mesh) for mesh in meshes]
+    if not rows or rows[0] is None:
+        return None
+    last = rows[-1]
+    return Row(spec.name, "floor_refined", last.objective, last.error,
+               bool(last.within and all(r.status == "Solve_Succeeded" for r in rows)),
+               math.nan, len(rows), last.points, sum(r.iterations for r in rows),
+               sum(r.cpu for r in rows), sum(r.wall for r in rows),
+               "Solve_Succeeded" if all(r.status == "Solve_Succeeded" for r in rows)
+               else "failed")
+
+
+def run_problem(spec: SuiteProblem, *, modes=("fixed", "refined", "floor", "floor_refined"),
+                refinement=None, options=None) -> list[Row]:
     """Refined from the default mesh, then fixed and floor on the mesh it ended on (on the
-    problem's uniform ``spec.mesh`` without the refined mode)."""
-    rows, mesh = [], None
+    problem's uniform ``spec.mesh`` without the refined mode), and the floor on every mesh
+    the refinement solved."""
+    rows, mesh, meshes = [], None, []
     if "refined" in modes:
-        row, mesh = refined_row(spec, refinement, options)
+        row, mesh, meshes = _refined_with_meshes(spec, refinement, options)
         rows.append(row)
     if "fixed" in modes:
         rows.append(fixed_row(spec, options, mesh))
     if "floor" in modes:
         row = floor_row(spec, mesh)
+        if row is not None:
+            rows.append(row)
+    if "floor_refined" in modes and meshes:
+        row = floor_sequence_row(spec, meshes)
         if row is not None:
             rows.append(row)
     return rows
@@ -180,13 +208,14 @@ def format_rows(rows: list[Row]) -> str:
 def totals(rows: list[Row]) -> dict:
     """CPU and wall totals per mode, and the fixed-mesh totals on the floor's problems."""
     out = {}
-    for mode in ("fixed", "refined", "floor"):
+    for mode in ("fixed", "refined", "floor", "floor_refined"):
         chosen = [r for r in rows if r.mode == mode]
         out[mode] = (sum(r.cpu for r in chosen), sum(r.wall for r in chosen), len(chosen))
     floor_names = {r.problem for r in rows if r.mode == "floor"}
-    same = [r for r in rows if r.mode == "fixed" and r.problem in floor_names]
-    out["fixed_on_floor_problems"] = (sum(r.cpu for r in same), sum(r.wall for r in same),
-                                      len(same))
+    for mode in ("fixed", "refined"):
+        same = [r for r in rows if r.mode == mode and r.problem in floor_names]
+        out[f"{mode}_on_floor_problems"] = (sum(r.cpu for r in same),
+                                            sum(r.wall for r in same), len(same))
     return out
 
 
@@ -206,10 +235,13 @@ np.seterr(all="ignore")
 def format_totals(total: dict) -> str:
     """The totals as a Markdown table."""
     lines = ["| solves | problems | CPU s | wall s |", "|---|---|---|---|"]
-    names = {"fixed": "flexmotion, fixed meshes", "refined": "flexmotion, refinement",
-             "floor": "plain-CasADi floor, fixed meshes",
-             "fixed_on_floor_problems": "flexmotion, fixed meshes, the floor's problems"}
+    names = {"refined": "flexmotion, refinement from the default mesh",
+             "refined_on_floor_problems": "flexmotion, refinement, the floor's problems",
+             "floor_refined": "plain-CasADi floor, cold on every mesh the refinement solved",
+             "fixed": "flexmotion, fixed (final) meshes, cold",
+             "fixed_on_floor_problems": "flexmotion, fixed meshes, the floor's problems",
+             "floor": "plain-CasADi floor, the same fixed meshes"}
     for key, label in names.items():
-        cpu, wall, count = total[key]
+        cpu, wall, count = total.get(key, (0.0, 0.0, 0))
         lines.append(f"| {label} | {count} | {cpu:.1f} | {wall:.1f} |")
     return "\n".join(lines)

@@ -91,3 +91,22 @@ def test_a_singular_arc_that_chatters_stops_with_the_reason():
     assert row.status in ("chattering", "stalled", "point_budget"), row.message
     assert "oscillates" in row.message and "t in [" in row.message
     assert row.error < 1e-4  # the objective is still close (COPS: -0.0480556)
+
+
+def test_the_singular_arc_is_approached_from_below_at_first_order():
+    # Why catalyst mixing stays outside COPS' digits under refinement: on its singular arc
+    # the NLP sets the control freely at every collocation point and turns the quadrature
+    # error into objective, so the LGR optimum lies below the continuous one and approaches
+    # it only at first order in the interval width (halving the intervals halves the gap).
+    spec = by_name("catmix")
+    problem = spec.build()
+    guess = spec.initial_guess(problem)
+    gaps = []
+    for intervals in (10, 20, 40):
+        mesh = ocp.Mesh.uniform(intervals=intervals, degree=4)
+        solution = ocp.Solver(problem, mesh, guess=guess).solve()
+        assert solution.success, solution.status
+        gaps.append(spec.reference - solution.objective)
+    assert all(gap > 1e-5 for gap in gaps)  # below the optimum, far beyond its digits
+    for coarse, fine in zip(gaps, gaps[1:]):
+        assert 1.6 < coarse / fine < 2.6  # first order, not the spectral rate of smooth arcs
