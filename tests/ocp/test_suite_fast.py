@@ -108,5 +108,5 @@ def test_the_singular_arc_is_approached_from_below_at_first_order():
         assert solution.success, solution.status
         gaps.append(spec.reference - solution.objective)
     assert all(gap > 1e-5 for gap in gaps)  # below the optimum, far beyond its digits
-    for coarse, fine in zip(gaps, gaps[1:]):
+    for coarse, fine in zip(gaps[:-1], gaps[1:], strict=True):
         assert 1.6 < coarse / fine < 2.6  # first order, not the spectral rate of smooth arcs
