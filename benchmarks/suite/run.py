@@ -163,12 +163,11 @@ def floor_sequence_row(spec: SuiteProblem, meshes: list[ocp.Mesh]) -> Row | None
     if not rows or rows[0] is None:
         return None
     last = rows[-1]
+    succeeded = all(r.status == "Solve_Succeeded" for r in rows)
     return Row(spec.name, "floor_refined", last.objective, last.error,
-               bool(last.within and all(r.status == "Solve_Succeeded" for r in rows)),
-               math.nan, len(rows), last.points, sum(r.iterations for r in rows),
-               sum(r.cpu for r in rows), sum(r.wall for r in rows),
-               "Solve_Succeeded" if all(r.status == "Solve_Succeeded" for r in rows)
-               else "failed")
+               bool(last.within and succeeded), math.nan, len(rows), last.points,
+               sum(r.iterations for r in rows), sum(r.cpu for r in rows),
+               sum(r.wall for r in rows), "Solve_Succeeded" if succeeded else "failed")
 
 
 def run_problem(spec: SuiteProblem, *, modes=("fixed", "refined", "floor", "floor_refined"),
