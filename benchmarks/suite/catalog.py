@@ -495,10 +495,15 @@ def _alp_cost(x, u, t, p):
 
 def alp_rider() -> ocp.Problem:
     """Alp rider (Betts 2010): a stiff path constraint along four ridges; J* =
-    2030.85609."""
+    2030.85609.
+
+    The controls keep PSOPT's box ±500 (Betts states none) but with their own scale 1: the
+    box is a safeguard, not their size (0.3 in the median, up to 447 in the boundary layers
+    at both ends). Scaled by the box, the cold solve on the refined mesh does not converge
+    (docs/suite.md, *The Alp rider*)."""
     return ocp.Problem(
         states=[ocp.Variable(f"y{i}", -10, 10) for i in range(1, 5)],
-        controls=[ocp.Variable(f"u{i}", -500, 500) for i in (1, 2)],
+        controls=[ocp.Variable(f"u{i}", -500, 500, scale=1.0) for i in (1, 2)],
         dynamics=ocp.Explicit(_alp),
         final_time=20.0,
         initial_state={"y1": 2.0, "y2": 1.0, "y3": 2.0, "y4": 1.0},
