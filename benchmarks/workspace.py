@@ -62,6 +62,8 @@ TOLERANCE = 1e-3
 #: Rate of the dense re-export of the plan (Hz).
 DENSE_RATE_HZ = 1e5
 DEG = math.pi / 180.0
+#: rad/s -> rpm (the table's motor speeds are SI, the speed limit is in rpm).
+RAD_S_TO_RPM = 30.0 / math.pi
 
 
 def cpu_seconds() -> float:
@@ -93,9 +95,13 @@ def draw_moves(count: int, seed: int) -> list[Move]:
 
 
 def recheck_table(columns: dict, limits, params) -> dict[str, float]:
-    """Every limit's largest value/bound − 1 over a table's rows, computed from its columns."""
+    """Every limit's largest value/bound − 1 over a table's rows, computed from its columns.
+
+    The table's SI columns: link-side ``tau{i}_Nm``, motor-side ``motor_speed{i}_rad_s``,
+    ``kappa{i}_1_m``, ``dx_m``, ``dy_m``, ``t_s``.
+    """
     tau = np.vstack([columns[f"tau{i}_Nm"] for i in (1, 2, 3)])
-    speed = np.vstack([columns[f"speed{i}_rpm"] for i in (1, 2, 3)])
+    speed = RAD_S_TO_RPM * np.vstack([columns[f"motor_speed{i}_rad_s"] for i in (1, 2, 3)])
     kappa = np.vstack([columns[f"kappa{i}_1_m"] for i in (1, 2, 3)])
     stress = params.youngs_modulus * params.thickness / 2.0 * np.abs(kappa)
     envelope = np.abs(tau) + limits.gamma0 * np.abs(speed)
@@ -104,22 +110,27 @@ def recheck_table(columns: dict, limits, params) -> dict[str, float]:
         "envelope": envelope.max() / (limits.torque_max + limits.gamma0 * limits.n0),
         "speed": np.abs(speed).max() / limits.speed_max_rpm,
         "stress": stress.max() / limits.stress_max,
-        "dx": np.abs(columns["dx_mm"]).max() * 1e-3 / limits.dx_max,
-        "dy": np.abs(columns["dy_mm"]).max() * 1e-3 / limits.dy_max,
+        "dx": np.abs(columns["dx_m"]).max() / limits.dx_max,
+        "dy": np.abs(columns["dy_m"]).max() / limits.dy_max,
         "torque_rate": (np.abs(np.diff(tau, axis=1)) / np.diff(columns["t_s"])).max()
         / limits.torque_rate_max,
     }
     return {name: float(value - 1.0) for name, value in out.items()}
 
 
-def plan_one(index: int, move: Move) -> dict:
-    """Plan one move as the CLI does; re-check what it exported."""
+def plan_one(index: int, move: Move, *, log: Path | None = None) -> dict:
+    """Plan one move as the CLI does; re-check what it exported (progress lines to ``log``)."""
     config = PlanConfig(move=move)
     params, limits = robot_and_limits(config)
     cpu, wall = cpu_seconds(), time.perf_counter()
     row = {"move": index, "start": list(move.start), "goal": list(move.goal)}
     try:
-        result = plan_from_config(config)
+        if log is None:
+            result = plan_from_config(config)
+        else:
+            with log.open("w", encoding="utf-8") as sink:
+                result = plan_from_config(
+                    config, progress=lambda line: print(line, file=sink, flush=True))
     except FlexmotionError as error:  # the CLI's exit code 2 (the draw keeps only valid moves)
         row.update(exit=2, diagnosis=str(error).splitlines()[0])
         result = None
@@ -129,7 +140,9 @@ def plan_one(index: int, move: Move) -> dict:
         return row
     row.update(exit=0 if result.success else 1, t_f_ms=1e3 * result.t_f,
                points=int(result.solution.mesh.n_points), refinement=result.refinement,
-               diagnosis=result.failure_reason())
+               diagnosis=result.failure_reason(),
+               meshes=[[h["kind"], h["points"], h["iterations"], h["status"],
+                        round(h["solve_time_s"], 2)] for h in result.mesh_history])
     if result.nlp_success:
         with tempfile.TemporaryDirectory() as out:
             write_plan(result, out, figures=False, animation=False)
@@ -173,25 +186,50 @@ def summarise(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _shard(text: str) -> tuple[int, int]:
+    """``K/N`` with 1 ≤ K ≤ N."""
+    try:
+        shard, shards = (int(part) for part in text.split("/"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--shard must be K/N, got {text!r}") from None
+    if not 1 <= shard <= shards:
+        raise argparse.ArgumentTypeError(f"--shard K/N needs 1 <= K <= N, got {text!r}")
+    return shard, shards
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--moves", type=int, default=100)
     parser.add_argument("--seed", type=int, default=SEED)
     parser.add_argument("--first", type=int, default=0, help="skip the first N moves")
+    parser.add_argument("--shard", type=_shard, default=(1, 1), metavar="K/N",
+                        help="plan only the moves whose index is K-1 modulo N (run N shards "
+                        "as N processes appending to their own --jsonl; --summarise merges)")
     parser.add_argument("--jsonl", type=Path, default=Path("workspace_rows.jsonl"))
-    parser.add_argument("--summarise", type=Path, default=None,
-                        help="print the summary of a rows file and exit")
+    parser.add_argument("--summarise", type=Path, nargs="+", default=None,
+                        help="print the summary of rows files (merged, by move) and exit")
+    parser.add_argument("--log-dir", type=Path, default=None,
+                        help="write each move's progress lines to DIR/moveNNN.log")
     args = parser.parse_args(argv)
+    if args.log_dir is not None:
+        args.log_dir.mkdir(parents=True, exist_ok=True)
     if args.summarise is not None:
-        rows = [json.loads(line) for line in args.summarise.read_text().splitlines() if line]
-        print(summarise(rows))
+        rows = {}
+        for path in args.summarise:
+            for line in path.read_text().splitlines():
+                if line.strip():
+                    row = json.loads(line)
+                    rows[row["move"]] = row  # a move planned twice: the later row
+        print(summarise([rows[k] for k in sorted(rows)]))
         return 0
     moves = draw_moves(args.moves, args.seed)
     rows = []
     for index, move in enumerate(moves):
-        if index < args.first:
+        shard, shards = args.shard
+        if index < args.first or index % shards != shard - 1:
             continue
-        row = plan_one(index, move)
+        log = None if args.log_dir is None else args.log_dir / f"move{index:03d}.log"
+        row = plan_one(index, move, log=log)
         rows.append(row)
         with args.jsonl.open("a", encoding="utf-8") as handle:
             handle.write(json.dumps(row) + "\n")

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexmotion import ocp
-from flexmotion.errors import ModelError
+from flexmotion.errors import ConfigError, ModelError
 from flexmotion.planning import backoff
 from flexmotion.planning.accuracy import DynamicsError
 from flexmotion.planning.config import (
@@ -92,6 +92,13 @@ PROGRESS_EVERY = 10
 #: Controller rate of the exported table the verification checks, unless the Planner is
 #: given the configuration's ``output.rate_hz``.
 DEFAULT_RATE_HZ = 1000.0
+#: CPU seconds (this process's) one move may spend before its IPOPT solves are stopped
+#: (IPOPT's iteration callback returns "stop"): a move that cannot be planned then ends with
+#: the last converged mesh and a one-line reason, never by a wall-time kill. Measured on the
+#: 2-core machine (one BLAS thread): verified moves of benchmarks/workspace.py took
+#: 17–69 s (median ~30 s); the outliers that did not finish crept through 300-iteration
+#: solves on 950–1000-point meshes at 1–2 s per iteration (> 400 s).
+MOVE_CPU_BUDGET = 180.0
 
 Progress = Callable[[str], None]
 
@@ -175,6 +182,8 @@ class Planner:
         Controller rate of the exported table that the verification checks.
     singularity_bound : float
         Lower bound of the singularity measure along the whole move (0 switches it off).
+    cpu_budget : float
+        CPU seconds one move may take (:data:`MOVE_CPU_BUDGET`; ``math.inf``: no limit).
     """
 
     def __init__(self, params, limits, *, modes: int = 1,
@@ -183,7 +192,8 @@ class Planner:
                  formulation: str = "inverse", rigid: bool = False,
                  expand: bool = True, rate_hz: float = DEFAULT_RATE_HZ,
                  singularity_bound: float = PATH_SINGULARITY_BOUND,
-                 foreshortening: bool = False) -> None:
+                 foreshortening: bool = False,
+                 cpu_budget: float = MOVE_CPU_BUDGET) -> None:
         from flexmotion.robots import Robot3RRR
 
         start = time.perf_counter()
@@ -194,6 +204,10 @@ class Planner:
         self.expand = expand
         self.rate_hz = float(rate_hz)
         self.singularity_bound = float(singularity_bound)
+        if not (isinstance(cpu_budget, int | float) and cpu_budget > 0):
+            raise ConfigError(f"`cpu_budget` must be a number of seconds > 0 (math.inf: no "
+                              f"limit), got {cpu_budget!r}")
+        self.cpu_budget = float(cpu_budget)
         self.rigid_robot = Robot3RRR(params, rigid=True)
         self.robot = (self.rigid_robot if rigid else
                       Robot3RRR(params, modes=modes, foreshortening=foreshortening))
@@ -260,13 +274,20 @@ class Planner:
     _verbose = False
     _progress: Progress = staticmethod(_quiet)
     _dynamics_error: DynamicsError | None = None
+    _deadline: float = math.inf
 
-    def _on_iteration(self, status) -> None:
-        """IPOPT iteration callback: every ``PROGRESS_EVERY``-th iteration to the sink."""
+    def _on_iteration(self, status) -> bool:
+        """IPOPT iteration callback: every ``PROGRESS_EVERY``-th iteration to the sink; True
+        (stop the solve) once the move's CPU budget has run out."""
         if status.iteration % PROGRESS_EVERY == 0 and status.iteration:
             self._progress(f"  IPOPT iteration {status.iteration:4d}: objective "
                            f"{status.objective:.6g}, constraint violation "
                            f"{status.constraint_violation:.1e}")
+        return time.process_time() > self._deadline
+
+    def deadline(self) -> float:
+        """The ``time.process_time()`` at which a move started now runs out of budget."""
+        return time.process_time() + self.cpu_budget
 
     def problem(self, run: PlanRun, *, duration: float | None = None):
         """The problem of ``run``'s move at its back-off factors (box around ``duration``)."""
@@ -276,7 +297,7 @@ class Planner:
 
     def plan(self, move: Move, *, limits=None, duration: float | None = None,
              guess=None, refine: bool | None = None, verify: bool = True,
-             progress: Progress | None = None) -> PlanResult:
+             progress: Progress | None = None, deadline: float | None = None) -> PlanResult:
         """Plan one move: guess → time box → refine → verify → back-off.
 
         Parameters
@@ -295,6 +316,12 @@ class Planner:
             Run the verification (and the back-off it may call for).
         progress : callable, optional
             Receives one line per step.
+        deadline : float, optional
+            ``time.process_time()`` after which IPOPT is stopped (default: now +
+            ``cpu_budget``; :func:`~flexmotion.planning.retries.plan_with_retries` gives one
+            deadline to all the plans of a move). A stopped solve ends like a failed one: on
+            the starting mesh the plan fails; during refinement the last converged mesh is
+            kept and verified, no back-off follows, and the diagnosis says the budget ran out.
 
         Raises
         ------
@@ -304,16 +331,21 @@ class Planner:
         started = time.perf_counter()
         run = self._start(move, self.limits if limits is None else limits, duration,
                           _quiet if progress is None else progress)
-        self._solve(run, self.start_mesh, run.problem,
-                    self._first_guess(run) if guess is None else guess)
-        self._fit_time_box(run)
-        if (self.mesh_options.refine if refine is None else refine) and run.solution.success:
-            self._refine(run)
-        run.t_f_at_limits = float(run.solution.final_time)
-        if verify and run.solution.success:
-            self._verify_and_back_off(run)
-        run.timings["total"] = time.perf_counter() - started
-        return self._result(run)
+        self._deadline = self.deadline() if deadline is None else float(deadline)
+        try:
+            self._solve(run, self.start_mesh, run.problem,
+                        self._first_guess(run) if guess is None else guess)
+            self._fit_time_box(run)
+            if ((self.mesh_options.refine if refine is None else refine)
+                    and run.solution.success):
+                self._refine(run)
+            run.t_f_at_limits = float(run.solution.final_time)
+            if verify and run.solution.success:
+                self._verify_and_back_off(run)
+            run.timings["total"] = time.perf_counter() - started
+            return self._result(run)
+        finally:  # solves outside a plan (diagnoses) are not stopped by its budget
+            self._deadline = math.inf
 
     # ------------------------------------------------------------------ the steps
     def _start(self, move, limits, duration, progress) -> PlanRun:
@@ -414,6 +446,8 @@ class Planner:
         )
         refined = pipeline.refine(run.problem, run.solution)
         run.solution, run.refinement = refined, str(refined.refinement.reason)
+        if self.out_of_budget(run):
+            run.note = self.budget_note(run)
 
     def _record_mesh(self, run: PlanRun, step) -> None:
         """The pipeline's hook: one history row per NLP solve, the mesh's errors on the last."""
@@ -452,6 +486,9 @@ class Planner:
         verify_time = time.perf_counter() - started
         best = (run.solution, run.verification, {}) if run.verification.passed else None
         for _ in range(backoff.ROUNDS):
+            if self.out_of_budget(run):
+                run.note = self.budget_note(run)
+                break
             step = backoff.next_factors(run.factors, run.verification)
             if step.factors is None:
                 run.note = step.stop
@@ -483,6 +520,16 @@ class Planner:
         run.timings["verify"] = verify_time
         run.timings["backoff"] = time.perf_counter() - started - verify_time
 
+    def out_of_budget(self, run: PlanRun) -> bool:
+        """Whether the CPU budget of the plan in progress (``run``'s) has run out."""
+        return time.process_time() > self._deadline
+
+    def budget_note(self, run: PlanRun) -> str:
+        """One phrase: where the CPU budget ran out."""
+        last = run.history[-1] if run.history else {"points": 0}
+        return (f"the move's CPU budget ({self.cpu_budget:g} s) ran out on the "
+                f"{last['points']}-point mesh")
+
     def _result(self, run: PlanRun, *, solution=None, verification=...) -> PlanResult:
         """The PlanResult of ``run`` (or of another ``solution`` of it)."""
         solution = run.solution if solution is None else solution
@@ -503,6 +550,8 @@ class Planner:
         if not solution.success:  # name the violated constraints and the limits to relax
             from flexmotion.planning.violations import explain_failure
 
+            if self.out_of_budget(run):
+                return dataclasses.replace(result, diagnosis=f"stopped: {self.budget_note(run)}")
             return dataclasses.replace(result, diagnosis=explain_failure(self, result))
         if verification is not None and not verification.passed:
             reasons = "; ".join(verification.failures())

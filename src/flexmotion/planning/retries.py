@@ -87,6 +87,8 @@ def plan_with_retries(planner, move, *, factors: Sequence[float] = RETRY_FACTORS
         if key in plan_options:
             raise ConfigError(f"plan_with_retries sets `{key}` itself; got {key}=...")
     report = (lambda message: None) if progress is None else progress
+    # One CPU budget for the whole move: the first plan, its retries and the cross-check.
+    plan_options.setdefault("deadline", planner.deadline())
     result = planner.plan(move, progress=progress, **plan_options)
     estimate = result.guess.get("duration_s")
     attempts = [{"factor": 1.0, "status": result.status,
@@ -147,7 +149,7 @@ def _cross_check(planner, move, result, factor, report, progress, plan_options):
     estimate = result.guess["duration_s"]
     limits = plan_options.get("limits")
     other = planner.plan(move, limits=limits, duration=factor * estimate, refine=False,
-                         verify=False)
+                         verify=False, deadline=plan_options.get("deadline"))
     found = _initial_mesh_t_f(result)
     check = {"factor": factor, "status": other.status,
              "iterations": sum(h["iterations"] for h in other.mesh_history),
