@@ -34,6 +34,7 @@ import numpy as np
 
 from flexmotion import ocp
 from flexmotion.errors import ConfigError, ModelError
+from flexmotion.ocp.transfer import shared_fraction
 from flexmotion.planning import backoff
 from flexmotion.planning.accuracy import DynamicsError
 from flexmotion.planning.config import (
@@ -52,8 +53,19 @@ __all__ = ["PlanResult", "PlanRun", "Planner", "planner_for"]
 
 #: Points on the straight line from start to goal checked for reachability.
 LINE_CHECKS = 21
-#: IPOPT iteration cap of the NLPs on refined meshes.
-REFINED_MAX_ITERATIONS = 300
+#: IPOPT iteration cap of the NLPs on refined meshes. Converging refined solves took 1–43
+#: iterations (paper case 22/16/19/12/1; benchmarks/workspace.py moves 19–43); a primal start
+#: that wanders off to another local minimum runs on: the first refined mesh of the move
+#: (187.5, 108.3) → (167.5, 48.3) mm took 193 iterations to a t_f of 190.1 ms, while the
+#: 6 × 10 solution it started from, and the rescue below from it, have 132.6 ms.
+REFINED_MAX_ITERATIONS = 100
+#: A refined NLP that fails is solved again from the previous mesh's primal-dual point
+#: (the rescue of :meth:`Planner._refine`), and refinement goes on from it, at most this
+#: many times per plan. Measured on the move above (first refined mesh, 148 points, primal
+#: start stopped at 100 iterations): the primal-dual start converged in 58 iterations
+#: (2.5 s CPU, t_f 132.55 ms); a uniform split of the previous mesh's intervals, from the
+#: primal point, in 65 (3.6 s, 132.57 ms).
+RESCUES = 3
 #: LGR points per interval on refined meshes (new intervals start at the first, grow to the
 #: second): low degrees keep the per-interval KKT blocks small (measured on the paper's case:
 #: (4, 8) converged in fewer points than (3, 14)).
@@ -369,10 +381,11 @@ class Planner:
     def _first_guess(self, run: PlanRun):
         return self.problem_builder.guess(run.quintic, run.limits)
 
-    def _solve(self, run: PlanRun, mesh, problem, guess, *, kind: str = "mesh"):
+    def _solve(self, run: PlanRun, mesh, problem, guess, *, kind: str = "mesh",
+               multipliers: bool = False):
         """One NLP solve on ``mesh``, recorded in ``run``; returns the solution."""
         solver, build = self.solver(mesh, problem, guess)
-        solution = solver.solve(problem, guess=guess)
+        solution = solver.solve(problem, guess=guess, multipliers=multipliers)
         self._record(run, mesh, kind=kind, iterations=solution.iterations,
                      solve_time=solution.solve_time, build=build, status=solution.status,
                      final_time=float(solution.final_time))
@@ -445,9 +458,44 @@ class Planner:
             on_step=lambda step: self._record_mesh(run, step),
         )
         refined = pipeline.refine(run.problem, run.solution)
+        remaining = options.max_iterations
+        for _ in range(RESCUES):
+            remaining -= len(refined.refinement.iterations) - 1  # the meshes solved
+            rescued = self._rescue(run, refined)
+            if rescued is None:
+                break
+            # Refinement goes on from the rescued mesh, within the plan's mesh iterations.
+            pipeline.refinement = dataclasses.replace(pipeline.refinement,
+                                                      max_iterations=max(remaining, 0))
+            refined = pipeline.refine(run.problem, rescued)
         run.solution, run.refinement = refined, str(refined.refinement.reason)
         if self.out_of_budget(run):
             run.note = self.budget_note(run)
+
+    def _rescue(self, run: PlanRun, refined):
+        """A refined mesh whose NLP failed, solved again from the kept solution's primal-dual
+        point; None when there is nothing to rescue or the rescue fails too.
+
+        ocp's pipeline starts a refined mesh from the previous solution's primal point unless
+        the meshes share ``PRIMAL_DUAL_SHARE`` of their intervals; when that NLP fails it
+        keeps the previous (coarser) solution, which is then too coarse to verify. The
+        primal-dual start (:mod:`flexmotion.ocp.transfer`) keeps IPOPT near the previous
+        optimum where the primal start, at IPOPT's default barrier parameter, can wander
+        off to another local minimum (see ``REFINED_MAX_ITERATIONS``). Not tried when the
+        pipeline already tried that start, or the budget is spent.
+        """
+        history = refined.refinement
+        failed = history.iterations[-1]
+        if (history.reason != ocp.StopReason.NLP_FAILURE or failed.iteration == 0
+                or self.out_of_budget(run)
+                or shared_fraction(refined.mesh, failed.mesh) >= PRIMAL_DUAL_SHARE):
+            return None
+        run.progress(f"rescue: the {failed.mesh.n_points}-point mesh failed "
+                     f"({failed.status}); solving it again from the "
+                     f"{refined.mesh.n_points}-point solution's primal-dual point")
+        solution = self._solve(run, failed.mesh, run.problem, refined, kind="rescue",
+                               multipliers=True)
+        return solution if solution.success else None
 
     def _record_mesh(self, run: PlanRun, step) -> None:
         """The pipeline's hook: one history row per NLP solve, the mesh's errors on the last."""
