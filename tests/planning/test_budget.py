@@ -9,6 +9,7 @@ import pytest
 from flexmotion.errors import ConfigError
 from flexmotion.planning import MeshOptions, Move, ObjectiveOptions, Planner
 from flexmotion.planning.diagnose import plan_with_retries
+from flexmotion.planning.planner import Deadline
 from flexmotion.robots import reference_parameters
 
 Y0 = 0.1875 / math.sqrt(3)
@@ -38,7 +39,7 @@ def test_a_budget_spent_during_refinement_keeps_the_last_mesh_and_says_so():
     def clock_runs_out(line: str) -> None:
         # After the first refined mesh's estimate: as if the budget were spent now.
         if line.startswith("mesh 1:"):
-            planner._deadline = -math.inf
+            planner._deadline = Deadline(cpu=-math.inf)
 
     result = planner.plan(PAPER_MOVE, progress=clock_runs_out)
     kinds = [row["status"] for row in result.mesh_history]
@@ -56,3 +57,11 @@ def test_the_budget_must_be_positive_seconds(bad):
     params, limits = reference_parameters()
     with pytest.raises(ConfigError, match="cpu_budget"):
         Planner(params, limits, cpu_budget=bad)
+
+
+def test_a_passed_wall_deadline_stops_the_plan_and_is_named():
+    planner = _planner()
+    result = planner.plan(PAPER_MOVE, deadline=Deadline(wall=-math.inf))
+    assert result.status == "User_Requested_Stop"
+    assert result.failure_reason() == ("stopped: the move's wall-time limit ran out on the "
+                                       "18-point mesh")

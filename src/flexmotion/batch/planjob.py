@@ -43,6 +43,9 @@ MIN_CHORD_M = 1e-9
 #: A limit "binds" when the plan comes within this fraction of it (the bound back-off keeps
 #: plans up to ~1 % inside the limits they ride).
 BINDING_MARGIN = 0.02
+#: Share of the worker's wall-time limit a move's plans may take before the Planner stops its
+#: solves (the rest leaves room to verify, write the diagnosis and return the result).
+WALL_SHARE = 0.8
 #: The worker's Planner: (what it was made for, the Planner). One job per worker process.
 _WORKER_PLANNER: dict = {}
 
@@ -104,7 +107,7 @@ def _planner(job):
     return _WORKER_PLANNER["planner"]
 
 
-def _warm_plan(planner, move, seed: WarmStart, *, verify: bool):
+def _warm_plan(planner, move, seed: WarmStart, *, verify: bool, deadline):
     """Plan ``move`` from the shifted seed: :meth:`Planner.plan` with another first guess.
 
     Everything after the first solve (time box, refinement, verification, bound back-off,
@@ -114,7 +117,7 @@ def _warm_plan(planner, move, seed: WarmStart, *, verify: bool):
     # The seed was sampled between its nodes, where its polynomials may overshoot the bounds
     # a guess must respect: guess() clips torques, torque rates and (n = 1) curvatures.
     guess = planner.problem_builder.guess(shifted, planner.limits)
-    result = planner.plan(move, guess=guess, verify=verify)
+    result = planner.plan(move, guess=guess, verify=verify, deadline=deadline)
     return replace(result, guess={**result.guess, "warm_start_duration_s": guess.final_time})
 
 
@@ -185,10 +188,14 @@ def solve(job, task: Task) -> MoveResult:
 
     planner = _planner(replace(job, time_limit=task.time_limit))
     move = Move(start=task.move.start, goal=task.move.goal)
+    # One budget for the move's plans, ending before the worker's wall-time limit so a move
+    # that cannot be planned ends with its reason, not by the limit.
+    deadline = planner.deadline(wall=WALL_SHARE * task.time_limit)
     result, warm_used, warm_failed, note, wasted = None, False, False, "", 0
     if task.warm_start is not None:
         try:
-            result = _warm_plan(planner, move, task.warm_start, verify=job.verify)
+            result = _warm_plan(planner, move, task.warm_start, verify=job.verify,
+                                deadline=deadline)
         except (WorkspaceError, SingularityError):
             raise  # the move itself is not usable: no cold start can help
         except Exception as exc:  # noqa: BLE001 - a seed that does not fit falls back to cold
@@ -199,11 +206,12 @@ def solve(job, task: Task) -> MoveResult:
             wasted = 0 if result is None else _iterations(result)
             result = None
     if result is None:
-        result = planner.plan(move, verify=job.verify)
+        result = planner.plan(move, verify=job.verify, deadline=deadline)
     iterations = _iterations(result) + wasted  # what the move cost, failed seed included
     check = None
     if job.cross_check:  # a second cold start; the lower minimum is kept (as the CLI does)
-        checked = cross_check_minimum(planner, move, result, verify=job.verify)
+        checked = cross_check_minimum(planner, move, result, verify=job.verify,
+                                      deadline=deadline)
         check = checked.guess.get("cross_check")
         if check is not None:
             iterations += check["iterations"]

@@ -49,7 +49,7 @@ from flexmotion.planning.result import PlanResult
 from flexmotion.planning.singular import check_line_crossings
 from flexmotion.planning.verify import Verification, active_constraints, verify_plan
 
-__all__ = ["PlanResult", "PlanRun", "Planner", "planner_for"]
+__all__ = ["Deadline", "PlanResult", "PlanRun", "Planner", "planner_for"]
 
 #: Points on the straight line from start to goal checked for reachability.
 LINE_CHECKS = 21
@@ -113,6 +113,27 @@ DEFAULT_RATE_HZ = 1000.0
 MOVE_CPU_BUDGET = 180.0
 
 Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Deadline:
+    """When a move's budget runs out, on two clocks (``math.inf``: never).
+
+    Attributes
+    ----------
+    cpu : float
+        ``time.process_time()`` of this process (the CPU budget).
+    wall : float
+        ``time.monotonic()`` (a caller's wall-time limit, e.g. a batch worker's, so the
+        plan ends with its reason before the caller's kill).
+    """
+
+    cpu: float = math.inf
+    wall: float = math.inf
+
+    def passed(self) -> bool:
+        """Whether either clock is past its deadline."""
+        return time.process_time() > self.cpu or time.monotonic() > self.wall
 
 
 def _quiet(message: str) -> None:
@@ -286,7 +307,7 @@ class Planner:
     _verbose = False
     _progress: Progress = staticmethod(_quiet)
     _dynamics_error: DynamicsError | None = None
-    _deadline: float = math.inf
+    _deadline: Deadline = Deadline()
 
     def _on_iteration(self, status) -> bool:
         """IPOPT iteration callback: every ``PROGRESS_EVERY``-th iteration to the sink; True
@@ -295,11 +316,12 @@ class Planner:
             self._progress(f"  IPOPT iteration {status.iteration:4d}: objective "
                            f"{status.objective:.6g}, constraint violation "
                            f"{status.constraint_violation:.1e}")
-        return time.process_time() > self._deadline
+        return self._deadline.passed()
 
-    def deadline(self) -> float:
-        """The ``time.process_time()`` at which a move started now runs out of budget."""
-        return time.process_time() + self.cpu_budget
+    def deadline(self, *, wall: float = math.inf) -> Deadline:
+        """The deadline of a move started now: ``cpu_budget`` of CPU, ``wall`` seconds."""
+        return Deadline(cpu=time.process_time() + self.cpu_budget,
+                        wall=time.monotonic() + wall)
 
     def problem(self, run: PlanRun, *, duration: float | None = None):
         """The problem of ``run``'s move at its back-off factors (box around ``duration``)."""
@@ -309,7 +331,8 @@ class Planner:
 
     def plan(self, move: Move, *, limits=None, duration: float | None = None,
              guess=None, refine: bool | None = None, verify: bool = True,
-             progress: Progress | None = None, deadline: float | None = None) -> PlanResult:
+             progress: Progress | None = None,
+             deadline: Deadline | None = None) -> PlanResult:
         """Plan one move: guess → time box → refine → verify → back-off.
 
         Parameters
@@ -328,12 +351,13 @@ class Planner:
             Run the verification (and the back-off it may call for).
         progress : callable, optional
             Receives one line per step.
-        deadline : float, optional
-            ``time.process_time()`` after which IPOPT is stopped (default: now +
-            ``cpu_budget``; :func:`~flexmotion.planning.retries.plan_with_retries` gives one
-            deadline to all the plans of a move). A stopped solve ends like a failed one: on
-            the starting mesh the plan fails; during refinement the last converged mesh is
-            kept and verified, no back-off follows, and the diagnosis says the budget ran out.
+        deadline : Deadline, optional
+            When IPOPT is stopped (default :meth:`deadline`: ``cpu_budget`` from now;
+            :func:`~flexmotion.planning.retries.plan_with_retries` and the batch's plan job
+            give one deadline to all the plans of a move). A stopped solve ends like a
+            failed one: on the starting mesh the plan fails; during refinement the last
+            converged mesh is kept and verified, no back-off follows, and the diagnosis says
+            the budget ran out.
 
         Raises
         ------
@@ -343,7 +367,9 @@ class Planner:
         started = time.perf_counter()
         run = self._start(move, self.limits if limits is None else limits, duration,
                           _quiet if progress is None else progress)
-        self._deadline = self.deadline() if deadline is None else float(deadline)
+        if deadline is not None and not isinstance(deadline, Deadline):
+            raise ConfigError(f"`deadline` must be a Deadline, got {deadline!r}")
+        self._deadline = self.deadline() if deadline is None else deadline
         try:
             self._solve(run, self.start_mesh, run.problem,
                         self._first_guess(run) if guess is None else guess)
@@ -357,7 +383,7 @@ class Planner:
             run.timings["total"] = time.perf_counter() - started
             return self._result(run)
         finally:  # solves outside a plan (diagnoses) are not stopped by its budget
-            self._deadline = math.inf
+            self._deadline = Deadline()
 
     # ------------------------------------------------------------------ the steps
     def _start(self, move, limits, duration, progress) -> PlanRun:
@@ -569,14 +595,15 @@ class Planner:
         run.timings["backoff"] = time.perf_counter() - started - verify_time
 
     def out_of_budget(self, run: PlanRun) -> bool:
-        """Whether the CPU budget of the plan in progress (``run``'s) has run out."""
-        return time.process_time() > self._deadline
+        """Whether the budget of the plan in progress (``run``'s) has run out."""
+        return self._deadline.passed()
 
     def budget_note(self, run: PlanRun) -> str:
-        """One phrase: where the CPU budget ran out."""
+        """One phrase: which budget ran out, and where."""
         last = run.history[-1] if run.history else {"points": 0}
-        return (f"the move's CPU budget ({self.cpu_budget:g} s) ran out on the "
-                f"{last['points']}-point mesh")
+        which = (f"CPU budget ({self.cpu_budget:g} s)"
+                 if time.process_time() > self._deadline.cpu else "wall-time limit")
+        return f"the move's {which} ran out on the {last['points']}-point mesh"
 
     def _result(self, run: PlanRun, *, solution=None, verification=...) -> PlanResult:
         """The PlanResult of ``run`` (or of another ``solution`` of it)."""
