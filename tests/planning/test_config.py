@@ -126,3 +126,26 @@ def test_file_errors(tmp_path):
     bad.write_text("[move\nunits = 'mm'")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_config(bad)
+
+
+def _with_bound(value) -> dict:
+    return {"move": {"units": "mm", "start": [187.5, 108.25], "goal": [217.5, 108.25]},
+            "robot": {"singularity_bound": value}}
+
+
+@pytest.mark.parametrize("bad", [1e-3, -1e-4, "7.5e-4", True, float("nan")])
+def test_a_bad_singularity_bound_is_one_line_naming_the_key(bad):
+
+    with pytest.raises(ConfigError, match=r"robot\.singularity_bound") as error:
+        parse_config(_with_bound(bad))
+    assert "\n" not in str(error.value)
+
+
+def test_the_singularity_bound_reaches_the_planner():
+    from flexmotion.planning.problem import PATH_SINGULARITY_BOUND
+    from flexmotion.planning.run import setup_from_config
+
+    assert setup_from_config(parse_config(_with_bound(2.5e-4))).singularity_bound == 2.5e-4
+    assert setup_from_config(parse_config(_with_bound(0))).singularity_bound == 0.0
+    default = parse_config({"move": _with_bound(0)["move"]})
+    assert setup_from_config(default).singularity_bound == PATH_SINGULARITY_BOUND

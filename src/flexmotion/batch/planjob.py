@@ -90,6 +90,7 @@ def shifted_guess(seed: WarmStart, seed_start, seed_goal, start, goal) -> Quinti
 def _planner(job):
     """The worker's Planner for the job's configuration (made by its first move)."""
     from flexmotion.planning.planner import planner_for
+    from flexmotion.planning.problem import PATH_SINGULARITY_BOUND
 
     robot, _, limits = job.models()
     plan = job.plan
@@ -98,11 +99,14 @@ def _planner(job):
     ipopt = dict(solver.ipopt)
     ipopt.setdefault("max_wall_time", float(job.time_limit))
     solver = replace(solver, ipopt=tuple(sorted(ipopt.items())))
+    bound = plan.robot.singularity_bound
+    bound = PATH_SINGULARITY_BOUND if bound is None else bound
     key = (robot.params, limits, plan.robot.modes, plan.objective, plan.mesh, solver,
-           job.rate_hz)
+           job.rate_hz, bound)
     if _WORKER_PLANNER.get("key") != key:
         _WORKER_PLANNER.update(key=key, planner=planner_for(
             robot.params, limits, modes=plan.robot.modes, objective=plan.objective,
+            singularity_bound=bound,
             mesh=plan.mesh, solver=solver, rate_hz=job.rate_hz))
     return _WORKER_PLANNER["planner"]
 

@@ -310,16 +310,28 @@ class RobotOptions:
         Flexible coordinates per link (1 … ``MAX_MODES``; the reference is 1).
     foreshortening : bool
         Model the foreshortening of the inextensible active links (docs/model.md §9).
+    singularity_bound : float or None
+        Lower bound of the singularity measure along the whole move, 0 … the default
+        ``PATH_SINGULARITY_BOUND`` of :mod:`flexmotion.planning.problem` (None: the
+        default; 0: no path constraint). Higher bounds are refused: the end poses are
+        accepted down to a measure the default keeps feasible, a higher bound would make
+        some accepted end poses infeasible.
     """
 
     parameters: str = "reference"
     overrides: tuple[tuple[str, float], ...] = ()
     modes: int = 1
     foreshortening: bool = False
+    singularity_bound: float | None = None
 
     def __post_init__(self) -> None:
         checks.integer(self.modes, "robot.modes", 1, MAX_MODES)
         checks.boolean(self.foreshortening, "robot.foreshortening")
+        if self.singularity_bound is not None:
+            from flexmotion.planning.problem import PATH_SINGULARITY_BOUND
+
+            checks.in_range(self.singularity_bound, "robot.singularity_bound", 0.0,
+                            PATH_SINGULARITY_BOUND, "(singularity measure; 0: off)")
 
 
 RobustMethod = Literal["multi_model", "sensitivity"]
@@ -576,7 +588,8 @@ def _check_metres_as_mm(table: Mapping[str, Any], start, goal) -> None:
 
 
 def _parse_robot(table: Mapping[str, Any], base: Path | None) -> RobotOptions:
-    checks.check_keys(table, ("parameters", "overrides", "modes", "foreshortening"), "robot")
+    checks.check_keys(table, ("parameters", "overrides", "modes", "foreshortening",
+                              "singularity_bound"), "robot")
     parameters = table.get("parameters", "reference")
     if not isinstance(parameters, str):
         raise ConfigError(
@@ -599,7 +612,8 @@ def _parse_robot(table: Mapping[str, Any], base: Path | None) -> RobotOptions:
         (str(k), _override(v, f"robot.overrides.{k}")) for k, v in overrides.items()
     )
     return RobotOptions(parameters=parameters, overrides=pairs, modes=table.get("modes", 1),
-                        foreshortening=table.get("foreshortening", False))
+                        foreshortening=table.get("foreshortening", False),
+                        singularity_bound=table.get("singularity_bound"))
 
 
 #: Largest magnitude of a robot override (SI): the largest real value is the modulus,

@@ -19,6 +19,7 @@ from flexmotion.planning.config import LIMIT_KEYS, PlanConfig
 from flexmotion.planning.diagnose import plan_with_retries
 from flexmotion.planning.outputs import AtomicOutput, write_csv, write_json
 from flexmotion.planning.planner import Planner, PlanResult, planner_for
+from flexmotion.planning.problem import PATH_SINGULARITY_BOUND
 from flexmotion.planning.table import Units, columns_from_samples, plan_samples, table_header
 
 __all__ = [
@@ -70,10 +71,12 @@ def robot_and_limits(config: PlanConfig):
 def setup_from_config(config: PlanConfig, *, verbose: bool = False) -> Planner:
     """The (cached) Planner of a configuration; it verifies on the table at ``output.rate_hz``."""
     params, limits = robot_and_limits(config)
+    bound = config.robot.singularity_bound
     return planner_for(params, limits, modes=config.robot.modes,
                        foreshortening=config.robot.foreshortening, objective=config.objective,
                        mesh=config.mesh, solver=config.solver, verbose=verbose,
-                       rate_hz=config.output.rate_hz)
+                       rate_hz=config.output.rate_hz,
+                       singularity_bound=PATH_SINGULARITY_BOUND if bound is None else bound)
 
 
 def plan_from_config(config: PlanConfig, *, progress: Callable[[str], None] | None = None,
