@@ -33,6 +33,7 @@ import numpy as np
 
 from flexmotion.errors import ConfigError
 from flexmotion.planning.guess import evaluate
+from flexmotion.planning.layout import StateLayout
 
 __all__ = [
     "LEGACY_COLUMNS",
@@ -174,8 +175,8 @@ def plan_samples(result, rate_hz: float) -> TableSamples:
     ticks, times = tick_times(result.t_f, rate_hz)
     tau, tau_rate = TorqueInterpolant.of(solution).sample(times)
     states = np.asarray(solution(times), dtype=float).reshape(-1, times.size)
-    nq = result.robot.nq
-    q, qd = states[3:3 + nq], states[3 + nq:3 + 2 * nq].copy()
+    layout = StateLayout(nq=result.robot.nq)
+    q, qd = layout.q(states), layout.qd(states).copy()
     held = ticks > result.t_f
     qd[:, held] = 0.0
     tau_rate[:, held] = 0.0
