@@ -65,3 +65,33 @@ def test_a_passed_wall_deadline_stops_the_plan_and_is_named():
     assert result.status == "User_Requested_Stop"
     assert result.failure_reason() == ("stopped: the move's wall-time limit ran out on the "
                                        "18-point mesh")
+
+
+class _Verdict:
+    """A verification's outcome as the back-off reads it: passed, pose error, excesses."""
+
+    def __init__(self, passed: bool, dy: float) -> None:
+        self.passed, self.pose_error, self._dy = passed, 0.0, dy
+
+    def worst_excess(self) -> dict:
+        return {"dy": self._dy}
+
+    def failures(self) -> list:
+        return [] if self.passed else [f"dy {100 * self._dy:+.2f} %"]
+
+
+def test_back_off_ends_at_the_first_verified_plan(monkeypatch):
+    from flexmotion.planning import backoff
+
+    # Over by 0.3 %: back off; then verified but 0.07 % over (above the 0.05 % trigger,
+    # which would start another round), then verified and slack.
+    verdicts = iter([_Verdict(False, 3e-3), _Verdict(True, 7e-4), _Verdict(True, -9e-4)])
+    monkeypatch.setattr(Planner, "_verify", lambda self, run, solution: next(verdicts))
+    params, limits = reference_parameters()
+    planner = Planner(params, limits,
+                      objective=ObjectiveOptions(kind="torque_rate", duration=0.1),
+                      mesh=MeshOptions(intervals=3, degree=6, refine=False))
+    result = planner.plan(PAPER_MOVE)
+    assert [row["kind"] for row in result.mesh_history].count("back-off") == 1
+    assert result.success
+    assert result.backoff == {"dy": pytest.approx(1.0 / (1.0 + 3e-3 + backoff.MARGIN))}
