@@ -16,7 +16,10 @@ does with the default settings (refinement on, retries and the cross-check of
 
 It prints one row per move and the summary: verified fraction, exit-0 plans with any limit
 over 0.1 % on the re-check, CPU per move (median, max). Rows are appended to ``--jsonl`` as
-they finish, so a long run can be summarised while it runs (``--summarise FILE``).
+they finish, so a long run can be summarised while it runs (``--summarise FILE ...``), and a
+rerun skips the moves its file already holds. ``--shard K/N`` plans every N-th move, so N
+processes share a run; ``--reverse`` with ``--skip OTHER.jsonl`` lets one more process work
+through a shard from its end.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python -m benchmarks.workspace --moves 100`` (about 20 s of
 CPU per move on one core); ``--moves 25`` for a subset (the first 25 of the same seeded
@@ -154,15 +157,17 @@ def plan_one(index: int, move: Move, *, log: Path | None = None) -> dict:
     return row
 
 
-def summarise(rows: list[dict]) -> str:
-    """The summary table (markdown)."""
+def summarise(rows: list[dict], *, expected: int | None = None) -> str:
+    """The summary table (markdown); labelled partial when fewer than ``expected`` rows."""
     n = len(rows)
     verified = [r for r in rows if r.get("exit") == 0]
     wrong = [r for r in verified
              if max(r["table"].values()) > TOLERANCE
              or max(v for k, v in r["dense"].items() if k != "torque_rate") > TOLERANCE]
     cpu = np.array([r["cpu_s"] for r in rows])
-    lines = [
+    partial = ([f"**Partial: {n} of {expected} moves finished.**", ""]
+               if expected is not None and n < expected else [])
+    lines = [*partial,
         "| moves | verified (exit 0) | exit-0 plans over 0.1 % on the re-check | "
         "CPU per move median / max (s) |",
         "|---|---|---|---|",
@@ -186,6 +191,12 @@ def summarise(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _planned(paths) -> set[int]:
+    """The moves that rows files already hold."""
+    return {json.loads(line)["move"] for path in paths if path.exists()
+            for line in path.read_text().splitlines() if line.strip()}
+
+
 def _shard(text: str) -> tuple[int, int]:
     """``K/N`` with 1 ≤ K ≤ N."""
     try:
@@ -207,7 +218,14 @@ def main(argv=None) -> int:
                         "as N processes appending to their own --jsonl; --summarise merges)")
     parser.add_argument("--jsonl", type=Path, default=Path("workspace_rows.jsonl"))
     parser.add_argument("--summarise", type=Path, nargs="+", default=None,
-                        help="print the summary of rows files (merged, by move) and exit")
+                        help="print the summary of rows files (merged, by move; labelled "
+                        "partial when fewer than --moves) and exit")
+    parser.add_argument("--reverse", action="store_true",
+                        help="plan the selected moves from the last to the first (a second "
+                        "process on the same shard meets the first one half way; "
+                        "--summarise keeps one row per move)")
+    parser.add_argument("--skip", type=Path, nargs="*", default=[],
+                        help="rows files (re-read before each move) whose moves are skipped")
     parser.add_argument("--log-dir", type=Path, default=None,
                         help="write each move's progress lines to DIR/moveNNN.log")
     args = parser.parse_args(argv)
@@ -215,18 +233,19 @@ def main(argv=None) -> int:
         args.log_dir.mkdir(parents=True, exist_ok=True)
     if args.summarise is not None:
         rows = {}
-        for path in args.summarise:
+        for path in (p for p in args.summarise if p.exists()):
             for line in path.read_text().splitlines():
                 if line.strip():
                     row = json.loads(line)
                     rows[row["move"]] = row  # a move planned twice: the later row
-        print(summarise([rows[k] for k in sorted(rows)]))
+        print(summarise([rows[k] for k in sorted(rows)], expected=args.moves))
         return 0
     moves = draw_moves(args.moves, args.seed)
-    rows = []
-    for index, move in enumerate(moves):
-        shard, shards = args.shard
-        if index < args.first or index % shards != shard - 1:
+    rows, shard, shards = [], *args.shard
+    order = list(enumerate(moves))
+    for index, move in (reversed(order) if args.reverse else order):
+        if (index < args.first or index % shards != shard - 1
+                or index in _planned([args.jsonl, *args.skip])):
             continue
         log = None if args.log_dir is None else args.log_dir / f"move{index:03d}.log"
         row = plan_one(index, move, log=log)
