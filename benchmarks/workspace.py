@@ -148,7 +148,8 @@ def plan_one(index: int, move: Move, *, log: Path | None = None) -> dict:
                         round(h["solve_time_s"], 2)] for h in result.mesh_history])
     if result.nlp_success:
         with tempfile.TemporaryDirectory() as out:
-            write_plan(result, out, figures=False, animation=False)
+            write_plan(result, out, figures=False, animation=False, comparison=False,
+                       report=False)
             directory = Path(out) if result.success else Path(out) / "failed"
             table = read_csv(directory / TRAJECTORY_FILE)
         row["table"] = recheck_table(table, limits, params)
