@@ -20,13 +20,16 @@ PAPER_MOVE = Move(start=(0.1875, Y0, 0.0), goal=(0.2175, Y0, 0.0))
 START = MeshOptions(intervals=3, degree=6, refine=True, max_iterations=2)
 
 
-def _plan(monkeypatch):
-    """The smooth fixed-time move, its first refined primal-start solve made to fail."""
+def _plan(monkeypatch, *, dual_fails: bool = False):
+    """The smooth fixed-time move, its first refined primal-start solve (and with
+    ``dual_fails`` the first primal-dual start) made to fail."""
     real, failed = Solver.solve, []
 
     def first_refined_fails(self, problem=None, *, guess=None, multipliers=False):
         solution = real(self, problem, guess=guess, multipliers=multipliers)
-        if self.mesh.n_intervals != START.intervals and not multipliers and not failed:
+        refined = self.mesh.n_intervals != START.intervals
+        if refined and ((not multipliers and not failed)
+                        or (dual_fails and multipliers and len(failed) == 1)):
             failed.append(self.mesh)
             return dataclasses.replace(solution, status="Maximum_Iterations_Exceeded",
                                        success=False)
@@ -56,3 +59,14 @@ def test_without_the_rescue_the_plan_keeps_the_coarse_mesh(monkeypatch):
     result, _ = _plan(monkeypatch)
     assert result.refinement == "nlp_failure"
     assert result.solution.mesh.n_points == result.mesh_history[0]["points"]
+
+
+def test_when_the_primal_dual_start_fails_too_the_kept_mesh_is_halved(monkeypatch):
+    result, failed = _plan(monkeypatch, dual_fails=True)
+    rows = result.mesh_history
+    assert [row["kind"] for row in rows[1:4]] == ["mesh", "rescue", "rescue, halved"]
+    assert rows[3]["status"] == "Solve_Succeeded"
+    assert rows[3]["points"] == 2 * rows[0]["points"]  # 3 x 6 halved: 6 x 6
+    assert result.nlp_success
+    assert result.solution.mesh.n_points >= rows[3]["points"]
+    assert rows[-1]["max_error"] < rows[0]["max_error"]

@@ -64,7 +64,9 @@ REFINED_MAX_ITERATIONS = 100
 #: many times per plan. Measured on the move above (first refined mesh, 148 points, primal
 #: start stopped at 100 iterations): the primal-dual start converged in 58 iterations
 #: (2.5 s CPU, t_f 132.55 ms); a uniform split of the previous mesh's intervals, from the
-#: primal point, in 65 (3.6 s, 132.57 ms).
+#: primal point, in 65 (3.6 s, 132.57 ms). When the primal-dual start fails too (seen on a
+#: workspace move: a 515-point mesh from a 140-point solution, both starts stopped at 100
+#: iterations), that split is tried (:func:`halved_mesh`), a smaller step from the same point.
 RESCUES = 3
 #: LGR points per interval on refined meshes (new intervals start at the first, grow to the
 #: second): low degrees keep the per-interval KKT blocks small (measured on the paper's case:
@@ -507,8 +509,10 @@ class Planner:
         keeps the previous (coarser) solution, which is then too coarse to verify. The
         primal-dual start (:mod:`flexmotion.ocp.transfer`) keeps IPOPT near the previous
         optimum where the primal start, at IPOPT's default barrier parameter, can wander
-        off to another local minimum (see ``REFINED_MAX_ITERATIONS``). Not tried when the
-        pipeline already tried that start, or the budget is spent.
+        off to another local minimum (see ``REFINED_MAX_ITERATIONS``). If that fails too,
+        the kept mesh with its intervals halved is solved from the kept primal point (a
+        smaller step). Not tried when the pipeline already tried the primal-dual start, or
+        the budget is spent.
         """
         history = refined.refinement
         failed = history.iterations[-1]
@@ -521,6 +525,13 @@ class Planner:
                      f"{refined.mesh.n_points}-point solution's primal-dual point")
         solution = self._solve(run, failed.mesh, run.problem, refined, kind="rescue",
                                multipliers=True)
+        if solution.success or self.out_of_budget(run):
+            return solution if solution.success else None
+        # A smaller step: every interval of the kept mesh halved, from its primal point.
+        halved = halved_mesh(refined.mesh)
+        run.progress(f"rescue: that failed too ({solution.status}); stepping back to the "
+                     f"kept mesh with its intervals halved ({halved.n_points} points)")
+        solution = self._solve(run, halved, run.problem, refined, kind="rescue, halved")
         return solution if solution.success else None
 
     def _record_mesh(self, run: PlanRun, step) -> None:
@@ -659,6 +670,14 @@ class Planner:
                                   solver=self.solver_options, rigid=True,
                                   singularity_bound=self.singularity_bound)
         return self._rigid.plan(move, limits=limits, verify=False)
+
+
+def halved_mesh(mesh: ocp.Mesh) -> ocp.Mesh:
+    """``mesh`` with every interval split in two halves of the same degree."""
+    ends = mesh.breakpoints
+    middles = 0.5 * (ends[:-1] + ends[1:])
+    return ocp.Mesh.from_breakpoints(np.sort(np.concatenate([ends, middles])),
+                                     np.repeat(mesh.degrees, 2))
 
 
 def _mm(pose) -> str:
