@@ -125,3 +125,17 @@ def test_batch_plans_are_cross_checked_unless_switched_off(config, tmp_path):
     with ResultStore(tmp_path / "off", readonly=True) as store:
         (row,) = store.rows()
     assert row["status"] == "solved" and "cross_check_t_f" not in row["verification"]
+
+
+def test_the_plan_tables_singularity_bound_reaches_the_workers_planner():
+    from flexmotion.batch import planjob
+
+    moves = {"kind": "grid", "units": "mm", "start": [187.5, 108.25], "x": [150, 210],
+             "y": [90, 130], "nx": 2, "ny": 2}
+    job, _ = build_job(parse_batch_config({"moves": moves,
+                                           "robot": {"singularity_bound": 5e-4}}))
+    assert planjob._planner(job).singularity_bound == 5e-4
+    from flexmotion.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"robot\.singularity_bound"):
+        build_job(parse_batch_config({"moves": moves, "robot": {"singularity_bound": 1.0}}))
