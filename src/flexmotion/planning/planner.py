@@ -33,7 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flexmotion import ocp
-from flexmotion.errors import ModelError
+from flexmotion.errors import ConfigError, ModelError
+from flexmotion.ocp.transfer import shared_fraction
 from flexmotion.planning import backoff
 from flexmotion.planning.accuracy import DynamicsError
 from flexmotion.planning.config import (
@@ -48,12 +49,25 @@ from flexmotion.planning.result import PlanResult
 from flexmotion.planning.singular import check_line_crossings
 from flexmotion.planning.verify import Verification, active_constraints, verify_plan
 
-__all__ = ["PlanResult", "PlanRun", "Planner", "planner_for"]
+__all__ = ["Deadline", "PlanResult", "PlanRun", "Planner", "planner_for"]
 
 #: Points on the straight line from start to goal checked for reachability.
 LINE_CHECKS = 21
-#: IPOPT iteration cap of the NLPs on refined meshes.
-REFINED_MAX_ITERATIONS = 300
+#: IPOPT iteration cap of the NLPs on refined meshes. Converging refined solves took 1–43
+#: iterations (paper case 22/16/19/12/1; benchmarks/workspace.py moves 19–43); a primal start
+#: that wanders off to another local minimum runs on: the first refined mesh of the move
+#: (187.5, 108.3) → (167.5, 48.3) mm took 193 iterations to a t_f of 190.1 ms, while the
+#: 6 × 10 solution it started from, and the rescue below from it, have 132.6 ms.
+REFINED_MAX_ITERATIONS = 100
+#: A refined NLP that fails is solved again from the previous mesh's primal-dual point
+#: (the rescue of :meth:`Planner._refine`), and refinement goes on from it, at most this
+#: many times per plan. Measured on the move above (first refined mesh, 148 points, primal
+#: start stopped at 100 iterations): the primal-dual start converged in 58 iterations
+#: (2.5 s CPU, t_f 132.55 ms); a uniform split of the previous mesh's intervals, from the
+#: primal point, in 65 (3.6 s, 132.57 ms). When the primal-dual start fails too (seen on a
+#: workspace move: a 515-point mesh from a 140-point solution, both starts stopped at 100
+#: iterations), that split is tried (:func:`halved_mesh`), a smaller step from the same point.
+RESCUES = 3
 #: LGR points per interval on refined meshes (new intervals start at the first, grow to the
 #: second): low degrees keep the per-interval KKT blocks small (measured on the paper's case:
 #: (4, 8) converged in fewer points than (3, 14)).
@@ -98,8 +112,36 @@ PROGRESS_EVERY = 10
 #: Controller rate of the exported table the verification checks, unless the Planner is
 #: given the configuration's ``output.rate_hz``.
 DEFAULT_RATE_HZ = 1000.0
+#: CPU seconds (this process's) one move may spend before its IPOPT solves are stopped
+#: (IPOPT's iteration callback returns "stop"): a move that cannot be planned then ends with
+#: the last converged mesh and a one-line reason, never by a wall-time kill. Measured on the
+#: 2-core machine (one BLAS thread): verified moves of benchmarks/workspace.py took
+#: 17–69 s (median ~30 s); the outliers that did not finish crept through 300-iteration
+#: solves on 950–1000-point meshes at 1–2 s per iteration (> 400 s).
+MOVE_CPU_BUDGET = 180.0
 
 Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Deadline:
+    """When a move's budget runs out, on two clocks (``math.inf``: never).
+
+    Attributes
+    ----------
+    cpu : float
+        ``time.process_time()`` of this process (the CPU budget).
+    wall : float
+        ``time.monotonic()`` (a caller's wall-time limit, e.g. a batch worker's, so the
+        plan ends with its reason before the caller's kill).
+    """
+
+    cpu: float = math.inf
+    wall: float = math.inf
+
+    def passed(self) -> bool:
+        """Whether either clock is past its deadline."""
+        return time.process_time() > self.cpu or time.monotonic() > self.wall
 
 
 def _quiet(message: str) -> None:
@@ -181,6 +223,8 @@ class Planner:
         Controller rate of the exported table that the verification checks.
     singularity_bound : float
         Lower bound of the singularity measure along the whole move (0 switches it off).
+    cpu_budget : float
+        CPU seconds one move may take (:data:`MOVE_CPU_BUDGET`; ``math.inf``: no limit).
     """
 
     def __init__(self, params, limits, *, modes: int = 1,
@@ -189,7 +233,8 @@ class Planner:
                  formulation: str = "inverse", rigid: bool = False,
                  expand: bool = True, rate_hz: float = DEFAULT_RATE_HZ,
                  singularity_bound: float = PATH_SINGULARITY_BOUND,
-                 foreshortening: bool = False) -> None:
+                 foreshortening: bool = False,
+                 cpu_budget: float = MOVE_CPU_BUDGET) -> None:
         from flexmotion.robots import Robot3RRR
 
         start = time.perf_counter()
@@ -200,6 +245,10 @@ class Planner:
         self.expand = expand
         self.rate_hz = float(rate_hz)
         self.singularity_bound = float(singularity_bound)
+        if not (isinstance(cpu_budget, int | float) and cpu_budget > 0):
+            raise ConfigError(f"`cpu_budget` must be a number of seconds > 0 (math.inf: no "
+                              f"limit), got {cpu_budget!r}")
+        self.cpu_budget = float(cpu_budget)
         self.rigid_robot = Robot3RRR(params, rigid=True)
         self.robot = (self.rigid_robot if rigid else
                       Robot3RRR(params, modes=modes, foreshortening=foreshortening))
@@ -268,13 +317,21 @@ class Planner:
     _verbose = False
     _progress: Progress = staticmethod(_quiet)
     _dynamics_error: DynamicsError | None = None
+    _deadline: Deadline = Deadline()
 
-    def _on_iteration(self, status) -> None:
-        """IPOPT iteration callback: every ``PROGRESS_EVERY``-th iteration to the sink."""
+    def _on_iteration(self, status) -> bool:
+        """IPOPT iteration callback: every ``PROGRESS_EVERY``-th iteration to the sink; True
+        (stop the solve) once the move's CPU budget has run out."""
         if status.iteration % PROGRESS_EVERY == 0 and status.iteration:
             self._progress(f"  IPOPT iteration {status.iteration:4d}: objective "
                            f"{status.objective:.6g}, constraint violation "
                            f"{status.constraint_violation:.1e}")
+        return self._deadline.passed()
+
+    def deadline(self, *, wall: float = math.inf) -> Deadline:
+        """The deadline of a move started now: ``cpu_budget`` of CPU, ``wall`` seconds."""
+        return Deadline(cpu=time.process_time() + self.cpu_budget,
+                        wall=time.monotonic() + wall)
 
     def problem(self, run: PlanRun, *, duration: float | None = None):
         """The problem of ``run``'s move at its back-off factors (box around ``duration``)."""
@@ -284,7 +341,8 @@ class Planner:
 
     def plan(self, move: Move, *, limits=None, duration: float | None = None,
              guess=None, refine: bool | None = None, verify: bool = True,
-             progress: Progress | None = None) -> PlanResult:
+             progress: Progress | None = None,
+             deadline: Deadline | None = None) -> PlanResult:
         """Plan one move: guess → time box → refine → verify → back-off.
 
         Parameters
@@ -303,6 +361,13 @@ class Planner:
             Run the verification (and the back-off it may call for).
         progress : callable, optional
             Receives one line per step.
+        deadline : Deadline, optional
+            When IPOPT is stopped (default :meth:`deadline`: ``cpu_budget`` from now;
+            :func:`~flexmotion.planning.retries.plan_with_retries` and the batch's plan job
+            give one deadline to all the plans of a move). A stopped solve ends like a
+            failed one: on the starting mesh the plan fails; during refinement the last
+            converged mesh is kept and verified, no back-off follows, and the diagnosis says
+            the budget ran out.
 
         Raises
         ------
@@ -312,16 +377,23 @@ class Planner:
         started = time.perf_counter()
         run = self._start(move, self.limits if limits is None else limits, duration,
                           _quiet if progress is None else progress)
-        self._solve(run, self.start_mesh, run.problem,
-                    self._first_guess(run) if guess is None else guess)
-        self._fit_time_box(run)
-        if (self.mesh_options.refine if refine is None else refine) and run.solution.success:
-            self._refine(run)
-        run.t_f_at_limits = float(run.solution.final_time)
-        if verify and run.solution.success:
-            self._verify_and_back_off(run)
-        run.timings["total"] = time.perf_counter() - started
-        return self._result(run)
+        if deadline is not None and not isinstance(deadline, Deadline):
+            raise ConfigError(f"`deadline` must be a Deadline, got {deadline!r}")
+        self._deadline = self.deadline() if deadline is None else deadline
+        try:
+            self._solve(run, self.start_mesh, run.problem,
+                        self._first_guess(run) if guess is None else guess)
+            self._fit_time_box(run)
+            if ((self.mesh_options.refine if refine is None else refine)
+                    and run.solution.success):
+                self._refine(run)
+            run.t_f_at_limits = float(run.solution.final_time)
+            if verify and run.solution.success:
+                self._verify_and_back_off(run)
+            run.timings["total"] = time.perf_counter() - started
+            return self._result(run)
+        finally:  # solves outside a plan (diagnoses) are not stopped by its budget
+            self._deadline = Deadline()
 
     # ------------------------------------------------------------------ the steps
     def _start(self, move, limits, duration, progress) -> PlanRun:
@@ -345,10 +417,11 @@ class Planner:
     def _first_guess(self, run: PlanRun):
         return self.problem_builder.guess(run.quintic, run.limits)
 
-    def _solve(self, run: PlanRun, mesh, problem, guess, *, kind: str = "mesh"):
+    def _solve(self, run: PlanRun, mesh, problem, guess, *, kind: str = "mesh",
+               multipliers: bool = False):
         """One NLP solve on ``mesh``, recorded in ``run``; returns the solution."""
         solver, build = self.solver(mesh, problem, guess)
-        solution = solver.solve(problem, guess=guess)
+        solution = solver.solve(problem, guess=guess, multipliers=multipliers)
         self._record(run, mesh, kind=kind, iterations=solution.iterations,
                      solve_time=solution.solve_time, build=build, status=solution.status,
                      final_time=float(solution.final_time))
@@ -421,7 +494,53 @@ class Planner:
             on_step=lambda step: self._record_mesh(run, step),
         )
         refined = pipeline.refine(run.problem, run.solution)
+        remaining = options.max_iterations
+        for _ in range(RESCUES):
+            remaining -= len(refined.refinement.iterations) - 1  # the meshes solved
+            rescued = self._rescue(run, refined)
+            if rescued is None:
+                break
+            # Refinement goes on from the rescued mesh, within the plan's mesh iterations.
+            pipeline.refinement = dataclasses.replace(pipeline.refinement,
+                                                      max_iterations=max(remaining, 0))
+            refined = pipeline.refine(run.problem, rescued)
         run.solution, run.refinement = refined, str(refined.refinement.reason)
+        if self.out_of_budget(run):
+            run.note = self.budget_note(run)
+
+    def _rescue(self, run: PlanRun, refined):
+        """A refined mesh whose NLP failed, solved again from the kept solution's primal-dual
+        point; None when there is nothing to rescue or the rescue fails too.
+
+        ocp's pipeline starts a refined mesh from the previous solution's primal point unless
+        the meshes share ``PRIMAL_DUAL_SHARE`` of their intervals; when that NLP fails it
+        keeps the previous (coarser) solution, which is then too coarse to verify. The
+        primal-dual start (:mod:`flexmotion.ocp.transfer`) keeps IPOPT near the previous
+        optimum where the primal start, at IPOPT's default barrier parameter, can wander
+        off to another local minimum (see ``REFINED_MAX_ITERATIONS``). If that fails too,
+        the kept mesh with its intervals halved is solved from the kept primal point (a
+        smaller step). Not tried when the pipeline already tried the primal-dual start, or
+        the budget is spent.
+        """
+        history = refined.refinement
+        failed = history.iterations[-1]
+        if (history.reason != ocp.StopReason.NLP_FAILURE or failed.iteration == 0
+                or self.out_of_budget(run)
+                or shared_fraction(refined.mesh, failed.mesh) >= PRIMAL_DUAL_SHARE):
+            return None
+        run.progress(f"rescue: the {failed.mesh.n_points}-point mesh failed "
+                     f"({failed.status}); solving it again from the "
+                     f"{refined.mesh.n_points}-point solution's primal-dual point")
+        solution = self._solve(run, failed.mesh, run.problem, refined, kind="rescue",
+                               multipliers=True)
+        if solution.success or self.out_of_budget(run):
+            return solution if solution.success else None
+        # A smaller step: every interval of the kept mesh halved, from its primal point.
+        halved = halved_mesh(refined.mesh)
+        run.progress(f"rescue: that failed too ({solution.status}); stepping back to the "
+                     f"kept mesh with its intervals halved ({halved.n_points} points)")
+        solution = self._solve(run, halved, run.problem, refined, kind="rescue, halved")
+        return solution if solution.success else None
 
     def _record_mesh(self, run: PlanRun, step) -> None:
         """The pipeline's hook: one history row per NLP solve, the mesh's errors on the last."""
@@ -452,14 +571,22 @@ class Planner:
     def _verify_and_back_off(self, run: PlanRun) -> None:
         """Verify; while a limit is exceeded between nodes, tighten its bound and re-solve.
 
-        Keeps the fastest plan that passed, else the last one with why the back-off stopped
-        (:mod:`flexmotion.planning.backoff`).
+        Stops at the first plan that passes, else keeps the last one with why the back-off
+        stopped (:mod:`flexmotion.planning.backoff`).
         """
         started = time.perf_counter()
         run.verification = self._verify(run, run.solution)
         verify_time = time.perf_counter() - started
         best = (run.solution, run.verification, {}) if run.verification.passed else None
         for _ in range(backoff.ROUNDS):
+            if run.verification.passed:
+                # The first verified plan ends the back-off: later rounds (tighten a limit
+                # 0.05–0.1 % over, relax one as slack) moved t_f by ~1e-5 relative for a
+                # re-solve of 20–26 IPOPT iterations on the ~1000-point mesh each.
+                break
+            if self.out_of_budget(run):
+                run.note = self.budget_note(run)
+                break
             step = backoff.next_factors(run.factors, run.verification)
             if step.factors is None:
                 run.note = step.stop
@@ -491,6 +618,17 @@ class Planner:
         run.timings["verify"] = verify_time
         run.timings["backoff"] = time.perf_counter() - started - verify_time
 
+    def out_of_budget(self, run: PlanRun) -> bool:
+        """Whether the budget of the plan in progress (``run``'s) has run out."""
+        return self._deadline.passed()
+
+    def budget_note(self, run: PlanRun) -> str:
+        """One phrase: which budget ran out, and where."""
+        last = run.history[-1] if run.history else {"points": 0}
+        which = (f"CPU budget ({self.cpu_budget:g} s)"
+                 if time.process_time() > self._deadline.cpu else "wall-time limit")
+        return f"the move's {which} ran out on the {last['points']}-point mesh"
+
     def _result(self, run: PlanRun, *, solution=None, verification=...) -> PlanResult:
         """The PlanResult of ``run`` (or of another ``solution`` of it)."""
         solution = run.solution if solution is None else solution
@@ -511,6 +649,8 @@ class Planner:
         if not solution.success:  # name the violated constraints and the limits to relax
             from flexmotion.planning.violations import explain_failure
 
+            if self.out_of_budget(run):
+                return dataclasses.replace(result, diagnosis=f"stopped: {self.budget_note(run)}")
             return dataclasses.replace(result, diagnosis=explain_failure(self, result))
         if verification is not None and not verification.passed:
             reasons = "; ".join(verification.failures())
@@ -538,6 +678,14 @@ class Planner:
                                   solver=self.solver_options, rigid=True,
                                   singularity_bound=self.singularity_bound)
         return self._rigid.plan(move, limits=limits, verify=False)
+
+
+def halved_mesh(mesh: ocp.Mesh) -> ocp.Mesh:
+    """``mesh`` with every interval split in two halves of the same degree."""
+    ends = mesh.breakpoints
+    middles = 0.5 * (ends[:-1] + ends[1:])
+    return ocp.Mesh.from_breakpoints(np.sort(np.concatenate([ends, middles])),
+                                     np.repeat(mesh.degrees, 2))
 
 
 def _mm(pose) -> str:
