@@ -6,11 +6,11 @@ import json
 from pathlib import Path
 
 import pytest
+from paper_configs import paper_case_config
 
 from flexmotion.cli import EXIT_FAILED, EXIT_INPUT, EXIT_OK, main
 from flexmotion.planning.outputs import read_csv
 from flexmotion.planning.table import LEGACY_COLUMNS, legacy_columns
-from paper_configs import paper_case_config
 
 CSV_COLUMNS = ["t_s", "x_mm", "y_mm", "phi_deg", "xd_mm_s", "yd_mm_s",
                "theta1_rad", "theta2_rad", "theta3_rad", "speed1_rpm", "speed2_rpm",
