@@ -24,6 +24,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
+import math  # noqa: E402
 import pathlib  # noqa: E402
 import resource  # noqa: E402
 import time  # noqa: E402
@@ -95,6 +96,12 @@ def main(argv=None) -> int:
                         default="multi_model")
     parser.add_argument("--hold-limits", choices=("every_model", "nominal"),
                         default="every_model")
+    parser.add_argument("--models", choices=tuple(MODEL_SETS), default="axes",
+                        help="the trade-off's sampled models")
+    parser.add_argument("--tradeoff-from", type=float, default=1.0,
+                        help="shortest move time of the trade-off, × t_nom")
+    parser.add_argument("--figure", type=pathlib.Path, default=None,
+                        help="write the trade-off figure here (PNG)")
     parser.add_argument("--mesh", type=int, nargs=2, default=(6, 10),
                         metavar=("INTERVALS", "DEGREE"), help="the robust NLP's fixed mesh")
     args = parser.parse_args(argv)
@@ -189,36 +196,148 @@ def _robustness(planner, config, nominal, robust, t_nom, args) -> None:
           f"{ratio:.3f} × t_nom -> {'met' if met else 'NOT met'}")
 
 
-def _tradeoff(planner, config, nominal, t_nom, args) -> None:
-    """The robust plan's 5 % stiffness band against its move time: the robust problem at a
-    fixed final time (min ∫τ̇² at that t_f) would be the clean way; here the sampled
-    stiffness range is widened until the move time reaches each target."""
-    from flexmotion.sim import trajectory_from_plan
-    from flexmotion.sim.insensitivity import insensitivity, straight_quintic
+def _sample(stiffness: float, payload: float) -> ModelSample:
+    return ModelSample(stiffness=stiffness, payload_mass=payload,
+                       payload_inertia=INERTIA_PER_KG * payload)
 
-    print("\nTrade-off: 5 % stiffness band (ideal servo, no payload) against move time")
-    print(f"{'sampled range':>14} {'t_f/t_nom':>9} {'band low':>9} {'band high':>9} "
-          f"{'CPU s':>7}")
+
+#: Sampled model sets of the trade-off (stiffness error, payload kg), the nominal first.
+#: ``diagonal``: the lowest and highest natural frequency of the set; ``axes``: the ends of
+#: the two sweeps the bands are measured on; ``corners``: the four corners of stiffness ×
+#: payload and the ends of the payload sweep; ``dense``: ``axes`` with the half-way points,
+#: where the residual humps between samples.
+MODEL_SETS = {
+    "diagonal": ((-0.2, PAYLOAD_MAX), (0.2, 0.0)),
+    "axes": ((-0.2, 0.0), (0.2, 0.0), (0.0, PAYLOAD_MAX)),
+    "corners": ((-0.2, 0.0), (0.2, 0.0), (-0.2, PAYLOAD_MAX), (0.2, PAYLOAD_MAX),
+                (0.0, PAYLOAD_MAX)),
+    "dense": ((-0.2, 0.0), (-0.1, 0.0), (0.1, 0.0), (0.2, 0.0), (0.0, PAYLOAD_MAX / 2),
+              (0.0, PAYLOAD_MAX)),
+}
+#: Move times of the trade-off, × the nominal minimum time (solved from the longest down,
+#: each from the last plan).
+TRADEOFF_RATIOS = (1.5, 1.3, 1.2, 1.15, 1.1, 1.05, 1.0)
+
+
+def _bands(plan, make, quintic):
+    """5 % bands and worst ratios of one plan: stiffness −30 … +30 %, payload 0 … 0.2 kg."""
+    from flexmotion.sim import trajectory_from_plan
+    from flexmotion.sim.insensitivity import insensitivity
+
+    study = insensitivity({"plan": trajectory_from_plan(plan)}, make, quintic,
+                          stiffness=np.linspace(-0.3, 0.3, 13),
+                          payload=np.linspace(0.0, PAYLOAD_MAX, 5))
+    return _band_row(study.curves)
+
+
+def _band_row(curves) -> dict:
+    stiff = next(c for c in curves if c.parameter == "stiffness")
+    pay = next(c for c in curves if c.parameter == "payload")
+    inside = np.abs(stiff.values) <= STIFFNESS_RANGE[1] + 1e-9
+    return {"stiffness_band": stiff.band, "payload_band": pay.band,
+            "worst_stiffness": float(np.max(stiff.ratio[inside])),
+            "worst_payload": float(np.max(pay.ratio))}
+
+
+def _covers(row) -> bool:
+    low, high = row["stiffness_band"]
+    return bool(low <= STIFFNESS_RANGE[0] + 1e-9 and high >= STIFFNESS_RANGE[1] - 1e-9
+                and row["payload_band"][1] >= PAYLOAD_MAX - 1e-9)
+
+
+def _tradeoff(planner, config, nominal, t_nom, args) -> None:
+    """The robust plan of each fixed move time (minimum worst-case residual energy over the
+    sampled models, every model's limits held), its 5 % bands by re-simulation, beside EI."""
+    from flexmotion.report.robust_figures import close, tradeoff_figure
+    from flexmotion.sim import trajectory_from_plan
+    from flexmotion.sim.insensitivity import insensitivity, shaped_trajectories, straight_quintic
+
+    move = config.move
     make = _robots(planner.params, planner.robot.modes)
-    quintic = straight_quintic(planner.rigid_robot, config.move.start, config.move.goal)
-    for half in (0.05, 0.1, 0.2, 0.3):
-        options = RobustOptions(stiffness=(-half, half), stiffness_samples=2,
-                                residual_strain=args.residual_strain)
+    quintic = straight_quintic(planner.rigid_robot, move.start, move.goal)
+    models = (ModelSample(),) + tuple(_sample(*m) for m in MODEL_SETS[args.models])
+    print(f"\nTrade-off at fixed move times: models {args.models} "
+          f"({', '.join(m.label for m in models)})")
+    robust_planner = RobustPlanner(planner, _options(args), models=models, mesh=MeshOptions(
+        intervals=args.mesh[0], degree=args.mesh[1], refine=False))
+    robust_planner.solver_options = dataclasses.replace(
+        planner.solver_options, max_iterations=TRADEOFF_MAX_ITERATIONS)
+    rows, start = [], None
+    ratios = [r for r in TRADEOFF_RATIOS if r >= args.tradeoff_from - 1e-9]
+    for ratio in ratios:
         with _Clock() as clock:
-            robust_planner = RobustPlanner(planner, options)
-            # a solve that creeps at constant t_f for hundreds of iterations is cut short
-            robust_planner.solver_options = dataclasses.replace(
-                planner.solver_options, max_iterations=TRADEOFF_MAX_ITERATIONS)
-            robust = robust_planner.plan(config.move, nominal=nominal,
+            robust = robust_planner.plan(move, nominal=nominal, duration=ratio * t_nom,
+                                         start=start,
                                          progress=lambda m: print("  " + m, flush=True))
-            if not robust.solution.success:
-                print(f"{'±' + format(half, '.0%'):>14} failed: {robust.failure_reason()}")
-                continue
-            study = insensitivity({"robust": trajectory_from_plan(robust.plan)}, make, quintic,
-                                  stiffness=np.linspace(-0.5, 0.5, 21), payload=())
-        low, high = study.curves[0].band
-        print(f"{'±' + format(half, '.0%'):>14} {robust.t_f / t_nom:9.3f} {low:+9.3f} "
-              f"{high:+9.3f} {clock.cpu:7.1f}")
+        row = {"time_ratio": ratio, "verified": robust.success, "cpu": clock.cpu,
+               "wall": clock.wall, "worst_residual": robust.worst_residual,
+               "iterations": robust.timings["iterations"],
+               "reason": "" if robust.success else robust.failure_reason()}
+        if robust.solution.success:
+            start = robust
+            with _Clock() as sims:
+                row.update(_bands(robust.plan, make, quintic))
+            row["sim_cpu"] = sims.cpu
+        rows.append(row)
+        _print_tradeoff_row(row)
+    frequency = float(planner.robot.natural_frequencies(np.concatenate([
+        np.asarray(move.goal), np.zeros(planner.robot.nq - 3)]))[0])
+    ei = shaped_trajectories(planner.rigid_robot, move.start, move.goal, nominal.t_f,
+                             frequency, kinds=("ei",))
+    with _Clock() as sims:
+        study = insensitivity({"optimal": trajectory_from_plan(nominal), **ei}, make, quintic,
+                              stiffness=np.linspace(-0.3, 0.3, 13),
+                              payload=np.linspace(0.0, PAYLOAD_MAX, 5))
+    reference = {}
+    for name in ("optimal", *ei):
+        curves = [c for c in study.curves if c.name == name]
+        reference[name] = {"time_ratio": curves[0].duration / t_nom, "verified": True,
+                           **_band_row(curves)}
+        print(f"{name:>9}", end=" ")
+        _print_tradeoff_row(reference[name], heading=False)
+    print(f"(their curves: {sims.wall:.0f} s wall, {sims.cpu:.0f} s CPU)")
+    solved = [r for r in rows if "stiffness_band" in r]
+    covering = [r for r in solved if r["verified"] and _covers(r)]
+    shortest = min((r["time_ratio"] for r in covering), default=None)
+    print(f"shortest verified move time whose 5 % band covers ±{STIFFNESS_RANGE[1]:.0%} "
+          f"stiffness and 0 … {PAYLOAD_MAX} kg: "
+          + ("none of these" if shortest is None else f"{shortest} × t_nom")
+          + f" (target ≤ {TIME_BUDGET} ×: "
+          + ("met" if shortest is not None and shortest <= TIME_BUDGET else "NOT met") + ")")
+    if args.figure and solved:
+        figure = tradeoff_figure(solved, reference=reference,
+                                 target=(TIME_BUDGET, STIFFNESS_RANGE[1], PAYLOAD_MAX))
+        figure.savefig(args.figure, dpi=110)
+        close(figure)
+        print(f"figure: {args.figure}")
+
+
+_TRADEOFF_HEADING = (f"{'T/t_nom':>9} {'verified':>8} {'worst s':>9} {'stiffness band %':>17} "
+                     f"{'payload band kg':>15} {'ratio ±20%':>10} {'ratio pay':>9} "
+                     f"{'CPU s':>7} {'wall s':>7}")
+
+
+def _print_tradeoff_row(row, *, heading=True) -> None:
+    if heading and not getattr(_print_tradeoff_row, "done", False):
+        print(_TRADEOFF_HEADING)
+        _print_tradeoff_row.done = True
+
+    def text(bounds, scale, form):
+        return "none" if np.isnan(bounds[0]) else (
+            f"{scale * bounds[0]:{form}}…{scale * bounds[1]:{form}}")
+    worst = row.get("worst_residual")
+    if "stiffness_band" not in row:
+        print(f"{row['time_ratio']:9.3f} {'no':>8} {'—':>9}  not solved: {row['reason']}"
+              f" ({row['cpu']:.0f} s CPU)")
+        return
+    print(f"{row['time_ratio']:9.3f} {'yes' if row['verified'] else 'NO':>8} "
+          f"{'—' if worst is None else format(worst, '9.3g'):>9} "
+          f"{text(row['stiffness_band'], 100, '+.1f'):>17} "
+          f"{text(row['payload_band'], 1, '.3f'):>15} {row['worst_stiffness']:10.3f} "
+          f"{row['worst_payload']:9.3f} {row.get('cpu', math.nan):7.1f} "
+          f"{row.get('wall', math.nan):7.1f}")
+    if not row["verified"] and row.get("reason"):
+        print(f"          not verified: {row['reason'][:300]}")
 
 
 if __name__ == "__main__":

@@ -48,7 +48,7 @@ import numpy as np
 
 from flexmotion import ocp
 from flexmotion.errors import ConfigError
-from flexmotion.planning import backoff
+from flexmotion.planning import backoff, robust_worst
 from flexmotion.planning.config import MeshOptions, Move, RobustOptions, SolverOptions
 from flexmotion.planning.planner import (
     PLANNER_IPOPT,
@@ -256,7 +256,16 @@ class RobustResult:
                 "time_ratio": self.t_f / self.nominal.t_f, "status": self.solution.status,
                 "success": self.success, "iterations": self.solution.iterations,
                 "mesh": {"intervals": mesh.n_intervals, "points": mesh.n_points},
+                "worst_residual": self.worst_residual,
                 "timings_s": self.timings, "models": rows}
+
+    @property
+    def worst_residual(self) -> float | None:
+        """A fixed-duration plan's epigraph value s: the worst sampled model's residual
+        energy at t_f in units of :func:`~flexmotion.planning.robust_worst.energy_unit`
+        (None for a minimum-time plan)."""
+        p = np.asarray(self.solution.p, dtype=float).ravel()
+        return float(p[0]) if p.size else None
 
 
 def _limits_held(plan: PlanResult) -> bool:
@@ -328,10 +337,14 @@ class RobustPlanner:
     options : RobustOptions
     mesh : MeshOptions, optional
         The robust NLP's fixed mesh; default the planner's starting mesh.
+    models : sequence of ModelSample, optional
+        The sampled models, the nominal one (``ModelSample()``) first; default
+        :func:`model_samples` of ``options`` (a hand-picked set, e.g. the corners and the
+        interior of stiffness × payload).
     """
 
     def __init__(self, planner: Planner, options: RobustOptions, *,
-                 mesh: MeshOptions | None = None) -> None:
+                 mesh: MeshOptions | None = None, models=None) -> None:
         from flexmotion.robots import Robot3RRR
 
         if planner.robot.rigid:
@@ -343,7 +356,11 @@ class RobustPlanner:
         self.planner, self.options = planner, options
         self.mesh_options = planner.mesh_options if mesh is None else mesh
         self.solver_options: SolverOptions = planner.solver_options
-        self.models = model_samples(options)
+        self.models = model_samples(options) if models is None else tuple(models)
+        if not self.models or self.models[0] != ModelSample() or not all(
+                isinstance(m, ModelSample) for m in self.models):
+            raise ConfigError(f"`models` must be ModelSamples with the nominal ModelSample() "
+                              f"first, got {models!r}")
         modes = planner.robot.modes
         self.robots = [planner.robot] + [Robot3RRR(m.parameters(planner.params), modes=modes)
                                          for m in self.models[1:]]
@@ -355,16 +372,19 @@ class RobustPlanner:
 
             self._derivative_robots = sensitivity_robots(planner, options)
         self.model_time = time.perf_counter() - started
-        self._solver: ocp.Solver | None = None
+        self._solvers: dict[bool, ocp.Solver] = {}  # by fixed_time
         self._callables: dict = {}
 
     # ------------------------------------------------------------------ the NLP
     def problem(self, move: Move, limits=None, *, duration: float,
-                factors: dict[str, float] | None = None) -> ocp.Problem:
+                factors: dict[str, float] | None = None,
+                fixed_time: bool = False) -> ocp.Problem:
         """The stacked robust problem of one move (free final time around ``duration``).
 
         ``factors`` are back-off factors on the NLP's bounds (:mod:`flexmotion.planning.backoff`);
-        the user's ``limits`` are never rewritten.
+        the user's ``limits`` are never rewritten. ``fixed_time``: the move lasts exactly
+        ``duration`` and the worst sampled model's residual energy is minimised
+        (:mod:`flexmotion.planning.robust_worst`; ``multi_model`` only).
         """
         limits = self.planner.limits if limits is None else limits
         if self.options.method == "sensitivity":
@@ -402,6 +422,9 @@ class RobustPlanner:
         initial, final, boundary = {}, {}, []
         pose = self.builders[0].names[1][:3]
         residual = self.options.residual_strain
+        if fixed_time and self.options.method != "multi_model":
+            raise ConfigError("a fixed-duration robust plan needs `robust.method = "
+                              f"\"multi_model\"`, got {self.options.method!r}")
         for k, part in enumerate(parts):
             # Model k's start pose follows from the drive coupling at t = 0 (a collocation
             # point); fixing it too would repeat those rows, and IPOPT then crept for
@@ -410,15 +433,33 @@ class RobustPlanner:
                 n: v for n, v in part.initial_state.items() if n not in pose}
             initial.update(_tagged_boundary(start, k))
             end = part.final_state
-            if k and residual > 0:
-                end = self._residual_box(k, move)
+            if k and (residual > 0 or fixed_time):
+                # fixed time: model k's elastic state is free, its energy bounded by s
+                end = {} if fixed_time else self._residual_box(k, move)
                 boundary.append(self._final_drive(stack, k, move))
             final.update(_tagged_boundary(end, k))
         objective = self._cached("objective", lambda: _averaged_objective(parts, stack))
+        if not fixed_time:
+            return ocp.Problem(states=states, controls=controls,
+                               dynamics=ocp.Explicit(dynamics), initial_time=0.0,
+                               final_time=parts[0].final_time, initial_state=initial,
+                               final_state=final, path_constraints=paths,
+                               boundary_constraints=boundary, objective=objective)
+        boundary.append(self._worst_rows(stack, move))
         return ocp.Problem(states=states, controls=controls, dynamics=ocp.Explicit(dynamics),
-                           initial_time=0.0, final_time=parts[0].final_time,
+                           initial_time=0.0, final_time=ocp.FixedTime(duration),
                            initial_state=initial, final_state=final, path_constraints=paths,
-                           boundary_constraints=boundary, objective=objective)
+                           parameters=[robust_worst.worst_variable()],
+                           boundary_constraints=boundary,
+                           objective=self._cached("objective_worst", lambda: (
+                               robust_worst.worst_objective(objective.lagrange))))
+
+    def _worst_rows(self, stack, move: Move) -> ocp.BoundaryConstraint:
+        """E_k(T)/E_unit ≤ s for every model k ≥ 1 (one callable per RobustPlanner)."""
+        unit = robust_worst.energy_unit(self.robots[0], move.goal)
+        rows = self._cached(("worst", unit), lambda: robust_worst.worst_residual_rows(
+            self.robots, stack.states, unit))
+        return rows
 
     @staticmethod
     def _equations_only(builder: PointToPoint, part: ocp.Problem) -> ocp.Problem:
@@ -487,11 +528,11 @@ class RobustPlanner:
 
         return ocp.PathConstraint("drive", self._cached("drive", make), 0.0, 0.0)
 
-    def _guess(self, nominal: PlanResult, problem: ocp.Problem) -> ocp.Guess:
+    def _guess(self, nominal: PlanResult, problem: ocp.Problem,
+               scale: float = DURATION_GUESS) -> ocp.Guess:
         """Every model (or sensitivity block) starts from the nominal plan, stretched to
-        ``DURATION_GUESS`` × its t_f; sensitivities start at zero."""
+        ``scale`` × its t_f; sensitivities start at zero."""
         solution = nominal.solution
-        scale = DURATION_GUESS
         t = np.asarray(solution.t, dtype=float)
         x, u = np.asarray(solution.x, dtype=float), np.asarray(solution.u, dtype=float)
         # Stretched in time: positions keep their values, rates scale by 1/scale, ...
@@ -509,20 +550,24 @@ class RobustPlanner:
         else:
             states, controls = np.vstack([x] * copies), np.vstack([u] * copies)
         return ocp.Guess(time=t * scale, states=states, controls=controls,
-                         final_time=float(solution.final_time) * scale)
+                         final_time=float(solution.final_time) * scale,
+                         parameters=np.ones(problem.n_p) if problem.n_p else None)
 
     def solver(self, problem: ocp.Problem, guess) -> tuple[ocp.Solver, float]:
-        """The robust NLP's Solver (built once per RobustPlanner) and its build time (s)."""
-        if self._solver is not None:
-            return self._solver, 0.0
+        """The robust NLP's Solver (built once per RobustPlanner and kind of final time) and
+        its build time (s)."""
+        fixed = isinstance(problem.final_time, ocp.FixedTime)
+        if fixed in self._solvers:
+            return self._solvers[fixed], 0.0
         options = self.mesh_options
         mesh = ocp.Mesh.uniform(options.intervals, options.degree)
         solver_options = self.solver_options
-        self._solver = ocp.Solver(problem, mesh, guess=guess, tolerance=solver_options.tolerance,
-                                  max_iterations=solver_options.max_iterations,
-                                  ipopt_options={**PLANNER_IPOPT, **dict(solver_options.ipopt)},
-                                  compile_derivatives="never", callback=self._on_iteration)
-        return self._solver, self._solver.build_time
+        solver = ocp.Solver(problem, mesh, guess=guess, tolerance=solver_options.tolerance,
+                            max_iterations=solver_options.max_iterations,
+                            ipopt_options={**PLANNER_IPOPT, **dict(solver_options.ipopt)},
+                            compile_derivatives="never", callback=self._on_iteration)
+        self._solvers[fixed] = solver
+        return solver, solver.build_time
 
     _progress: Callable[[str], None] = staticmethod(lambda message: None)
 
@@ -535,8 +580,15 @@ class RobustPlanner:
 
     # ------------------------------------------------------------------ planning
     def plan(self, move: Move, *, nominal: PlanResult | None = None, limits=None,
-             progress: Callable[[str], None] | None = None) -> RobustResult:
-        """Plan the robust move, from the nominal plan (planned here unless given)."""
+             progress: Callable[[str], None] | None = None, duration: float | None = None,
+             start: RobustResult | None = None) -> RobustResult:
+        """Plan the robust move, from the nominal plan (planned here unless given).
+
+        ``duration`` (s): a plan of exactly this move time that minimises the worst sampled
+        model's residual energy (:mod:`flexmotion.planning.robust_worst`) instead of the
+        minimum-time plan. ``start``: a fixed-duration robust plan of these models (e.g. at a
+        neighbouring duration) to start from instead of the stretched nominal plan.
+        """
         progress = (lambda message: None) if progress is None else progress
         self._progress = progress
         limits = self.planner.limits if limits is None else limits
@@ -546,8 +598,15 @@ class RobustPlanner:
         if not nominal.nlp_success:
             raise ConfigError("the nominal plan did not converge, so there is no start for the "
                               f"robust plan: {nominal.failure_reason()}")
-        problem = self.problem(move, limits, duration=nominal.t_f * DURATION_GUESS)
-        guess = self._guess(nominal, problem)
+        fixed = duration is not None
+        if fixed and not (isinstance(duration, int | float) and duration > 0
+                          and math.isfinite(duration)):
+            raise ConfigError(f"`duration` must be a positive number of seconds, got "
+                              f"{duration!r}")
+        target = float(duration) if fixed else nominal.t_f * DURATION_GUESS
+        problem = self.problem(move, limits, duration=target, fixed_time=fixed)
+        guess = (start.solution if start is not None and fixed
+                 else self._guess(nominal, problem, target / nominal.t_f))
         progress(f"robust ({self.options.method}): {len(self.models)} models, "
                  f"{problem.n_x} states, {problem.n_u} controls")
         solver, build = self.solver(problem, guess)
@@ -572,12 +631,14 @@ class RobustPlanner:
             factors = step.factors
             progress("robust back-off: " + ", ".join(f"{n} bound × {f:.4f}"
                                                      for n, f in factors.items()))
-            problem = self.problem(move, limits, duration=nominal.t_f * DURATION_GUESS,
-                                   factors=factors)
+            problem = self.problem(move, limits, duration=target, factors=factors,
+                                   fixed_time=fixed)
             solution, plans = self._solve_and_verify(move, limits, problem, solution, timings,
                                                      progress)
-            if _all_held(solution, plans, every) and (best is None
-                                               or solution.final_time < best[0].final_time):
+            # minimum time: the shortest verified plan; fixed time: the least worst residual
+            if _all_held(solution, plans, every) and (best is None or (
+                    solution.objective if fixed else solution.final_time) < (
+                    best[0].objective if fixed else best[0].final_time)):
                 best = (solution, plans, dict(factors))
         if best is not None:
             solution, plans, factors = best

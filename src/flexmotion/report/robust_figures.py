@@ -101,22 +101,53 @@ def model_figure(robust):
     return figure
 
 
-def tradeoff_figure(move_time, band_low, band_high, *, labels=None, reference=None):
-    """The 5 % stiffness band (%) against the move time (ms); ``reference``: points
-    ``{name: (move_time, low, high)}`` drawn beside (e.g. the shapers)."""
-    figure, ax = plt.subplots(figsize=(6, 4))
-    t = 1e3 * np.asarray(move_time, dtype=float)
-    ax.fill_between(t, 100 * np.asarray(band_low), 100 * np.asarray(band_high), alpha=0.3,
-                    label="robust plan: 5 % band")
-    ax.plot(t, 100 * np.asarray(band_low), "o-", color="tab:blue")
-    ax.plot(t, 100 * np.asarray(band_high), "o-", color="tab:blue")
-    for name, (time_s, low, high) in (reference or {}).items():
-        ax.errorbar([1e3 * time_s], [50 * (low + high)], yerr=[[50 * (high - low)]] * 2,
-                    fmt="s", capsize=4, label=name)
-    ax.set_xlabel("move time (ms)")
-    ax.set_ylabel("stiffness error (%)")
-    ax.set_title("band of ≤ 5 % residual (of the same-duration quintic's)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+def tradeoff_figure(rows, *, reference=None, target=None):
+    """The robust plan's 5 % bands against its move time: stiffness (left), payload (right).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Per fixed-duration plan: ``time_ratio`` (move time / nominal minimum time),
+        ``stiffness_band`` (low, high; relative error) and ``payload_band`` (low, high; kg),
+        NaN for none, and ``verified`` (bool; unverified plans are drawn hollow).
+    reference : mapping of str to dict, optional
+        The same keys for other trajectories drawn as single points (e.g. the EI shaper).
+    target : (float, float, float), optional
+        (largest time ratio, stiffness half-range, largest payload) of a claim, drawn as the
+        region a plan must cover.
+    """
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+    ratio = np.array([r["time_ratio"] for r in rows], dtype=float)
+    verified = np.array([bool(r["verified"]) for r in rows])
+    for ax, key, scale, unit in ((axes[0], "stiffness_band", 100.0, "stiffness error (%)"),
+                                 (axes[1], "payload_band", 1.0, "payload (kg)")):
+        band = scale * np.array([r[key] for r in rows], dtype=float).reshape(-1, 2)
+        ax.fill_between(ratio, band[:, 0], band[:, 1], alpha=0.25, color="tab:blue",
+                        label="robust plan: ≤ 5 % of the same-duration quintic")
+        for j in (0, 1):
+            ax.plot(ratio[verified], band[verified, j], "o-", color="tab:blue")
+            ax.plot(ratio[~verified], band[~verified, j], "o", color="tab:blue",
+                    markerfacecolor="none")
+        for name, point in (reference or {}).items():
+            low, high = scale * np.asarray(point[key], dtype=float)
+            if np.isnan(low):
+                ax.plot([point["time_ratio"]], [0.0], "x", markersize=9,
+                        label=f"{name}: no 5 % band")
+            else:
+                ax.errorbar([point["time_ratio"]], [(low + high) / 2], yerr=[[(high - low) / 2]],
+                            fmt="s", capsize=4, label=name)
+        if target is not None:
+            limit, half, payload = target
+            low, high = ((-scale * half, scale * half) if key == "stiffness_band"
+                         else (0.0, payload))
+            ax.add_patch(plt.Rectangle((ratio.min(), low), limit - ratio.min(), high - low,
+                                       fill=False, linestyle="--", color="tab:red",
+                                       label="target"))
+        ax.set_xlabel("move time / nominal minimum time")
+        ax.set_ylabel(unit)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_title("5 % band in stiffness error")
+    axes[1].set_title("5 % band in payload")
     figure.tight_layout()
     return figure

@@ -1,0 +1,81 @@
+"""Robust plans of a fixed duration that minimise the worst sampled model's residual vibration.
+
+The minimum-time robust plan (:mod:`flexmotion.planning.robust`) holds every sampled model's
+residual within a box and lets the move time follow. The trade-off between move time and
+robustness asks the converse: for a duration T fixed in advance, the one motor-angle
+trajectory that leaves the least residual vibration on the worst sampled model. This is the
+minimax form of multi-model robust control (Seywald & Kumar, "Desensitized optimal
+trajectories", AAS 96-107, 1996; the multiple-model approach of Singh & Vadali, "Robust
+time-optimal control: frequency domain approach", J. Guid. Control Dyn. 17, 1994), written
+with an epigraph variable s (Boyd & Vandenberghe, *Convex Optimization*, 2004, §4.1.3):
+
+    minimise s   subject to   E_k(q_k(T), q̇_k(T)) / E_unit ≤ s   for every sampled model k,
+
+with every model's limits held by its own torques and every model's motors at the goal and
+at rest at T. E_k is model k's energy at T (kinetic + elastic, ``Robot3RRR.energy``): once the
+motors are held at the goal it is the energy of the residual vibration of the motors-locked
+robot, which it keeps (undamped) or loses to damping. The nominal model ends at rest at the
+goal, as in the minimum-time plan, so its residual is zero and the plan is verified on it.
+
+E_unit is the energy of a first-mode root strain of ``RESIDUAL_STRAIN_UNIT`` on one link of
+the nominal robot at rest at the goal, so s is a squared amplitude: √s ≈ the worst model's
+residual root strain in units of ``RESIDUAL_STRAIN_UNIT``.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from flexmotion import ocp
+
+__all__ = ["RESIDUAL_STRAIN_UNIT", "WORST_NAME", "energy_unit", "worst_residual_rows",
+           "worst_variable"]
+
+#: Root-strain amplitude whose energy is one unit of the worst-case objective. The quintic
+#: of the paper's move leaves ~1e-4 at the nominal minimum time and 5 % of it is 5e-6, so
+#: near the trade-off's interesting plans s is O(1–100).
+RESIDUAL_STRAIN_UNIT = 1e-6
+#: Name of the epigraph parameter in the stacked problem.
+WORST_NAME = "worst_residual"
+
+
+def energy_unit(robot, goal) -> float:
+    """E_unit (J): the energy of a first-mode root strain of ``RESIDUAL_STRAIN_UNIT`` on link 1
+    of ``robot`` at the pose ``goal`` (x, y, φ), at rest."""
+    q = np.concatenate([np.asarray(goal, dtype=float), np.zeros(robot.nq - 3)])
+    q_unit = q.copy()
+    q_unit[3] = 1.0  # link 1's first mode: the root strain is linear in it
+    strain = float(np.asarray(robot.root_strain(q_unit)).ravel()[0])
+    q_unit[3] = RESIDUAL_STRAIN_UNIT / strain
+    return float(robot.energy(q_unit, np.zeros(robot.nq)))
+
+
+def worst_variable() -> ocp.Variable:
+    """The epigraph variable s ≥ 0 (squared residual amplitude in units of the strain unit)."""
+    return ocp.Variable(WORST_NAME, 0.0, np.inf, scale=1.0, guess=1.0)
+
+
+def worst_residual_rows(robots, states, unit: float) -> ocp.BoundaryConstraint:
+    """E_k(x_k(T)) / E_unit − s ≤ 0 for the models k ≥ 1 (rows of one boundary constraint).
+
+    ``states[k]`` is model k's slice of the stacked state; the states are (τ, q, q̇).
+    """
+    def function(x0, xf, t0, tf, p):
+        rows = []
+        for robot, rows_k in zip(robots[1:], states[1:], strict=True):
+            nq = robot.nq
+            own = xf[rows_k]
+            rows.append(robot.energy(own[3:3 + nq], own[3 + nq:3 + 2 * nq]) / unit - p[0])
+        return ca.vertcat(*rows)
+
+    return ocp.BoundaryConstraint("worst_residual", function, -np.inf, 0.0)
+
+
+def worst_objective(lagrange) -> ocp.Objective:
+    """min s, with the models' averaged torque-rate regulariser (``lagrange``, may be None) as
+    the tie-break once s is as small as the duration allows."""
+    def mayer(x0, xf, t0, tf, p):
+        return p[0]
+
+    return ocp.Objective(mayer=mayer, lagrange=lagrange)
