@@ -43,6 +43,12 @@ PAYLOAD_MAX = 0.2  # kg, the claim's payload range 0 … PAYLOAD_MAX
 TIME_BUDGET = 1.15  # the claim: robust move time ≤ this × the nominal minimum time
 BAND = 0.05  # the claim: residual ≤ this × the same-duration quintic's
 TRADEOFF_MAX_ITERATIONS = 250  # IPOPT cap per trade-off solve (converged ones took 37–214)
+#: IPOPT's "acceptable" stop for the fixed-duration solves: once s reaches its floor the
+#: 4-model NLP of the paper's move crept at a constant objective (to 6 digits) for 150+
+#: iterations at a feasibility of 1e-8–1e-10. The limits and residuals of every plan are
+#: judged by re-simulation, not by the NLP's optimality.
+TRADEOFF_IPOPT = {"acceptable_tol": 1e-3, "acceptable_iter": 10,
+                  "acceptable_constr_viol_tol": 1e-7, "acceptable_compl_inf_tol": 1e-6}
 
 
 def _cpu() -> float:
@@ -98,8 +104,8 @@ def main(argv=None) -> int:
                         default="every_model")
     parser.add_argument("--models", choices=tuple(MODEL_SETS), default="axes",
                         help="the trade-off's sampled models")
-    parser.add_argument("--tradeoff-from", type=float, default=1.0,
-                        help="shortest move time of the trade-off, × t_nom")
+    parser.add_argument("--ratios", type=float, nargs="+", default=TRADEOFF_RATIOS,
+                        help="the trade-off's move times, × t_nom (solved in this order)")
     parser.add_argument("--figure", type=pathlib.Path, default=None,
                         help="write the trade-off figure here (PNG)")
     parser.add_argument("--mesh", type=int, nargs=2, default=(6, 10),
@@ -261,10 +267,10 @@ def _tradeoff(planner, config, nominal, t_nom, args) -> None:
     robust_planner = RobustPlanner(planner, _options(args), models=models, mesh=MeshOptions(
         intervals=args.mesh[0], degree=args.mesh[1], refine=False))
     robust_planner.solver_options = dataclasses.replace(
-        planner.solver_options, max_iterations=TRADEOFF_MAX_ITERATIONS)
+        planner.solver_options, max_iterations=TRADEOFF_MAX_ITERATIONS,
+        ipopt=tuple({**dict(planner.solver_options.ipopt), **TRADEOFF_IPOPT}.items()))
     rows, start = [], None
-    ratios = [r for r in TRADEOFF_RATIOS if r >= args.tradeoff_from - 1e-9]
-    for ratio in ratios:
+    for ratio in args.ratios:
         with _Clock() as clock:
             robust = robust_planner.plan(move, nominal=nominal, duration=ratio * t_nom,
                                          start=start,
@@ -272,6 +278,7 @@ def _tradeoff(planner, config, nominal, t_nom, args) -> None:
         row = {"time_ratio": ratio, "verified": robust.success, "cpu": clock.cpu,
                "wall": clock.wall, "worst_residual": robust.worst_residual,
                "iterations": robust.timings["iterations"],
+               "build": robust.timings["build"], "solve": robust.timings["solve"],
                "reason": "" if robust.success else robust.failure_reason()}
         if robust.solution.success:
             start = robust
@@ -314,7 +321,7 @@ def _tradeoff(planner, config, nominal, t_nom, args) -> None:
 
 _TRADEOFF_HEADING = (f"{'T/t_nom':>9} {'verified':>8} {'worst s':>9} {'stiffness band %':>17} "
                      f"{'payload band kg':>15} {'ratio ±20%':>10} {'ratio pay':>9} "
-                     f"{'CPU s':>7} {'wall s':>7}")
+                     f"{'CPU s':>7} {'wall s':>7} {'build s':>7} {'solve s':>7} {'iter':>5}")
 
 
 def _print_tradeoff_row(row, *, heading=True) -> None:
@@ -335,7 +342,8 @@ def _print_tradeoff_row(row, *, heading=True) -> None:
           f"{text(row['stiffness_band'], 100, '+.1f'):>17} "
           f"{text(row['payload_band'], 1, '.3f'):>15} {row['worst_stiffness']:10.3f} "
           f"{row['worst_payload']:9.3f} {row.get('cpu', math.nan):7.1f} "
-          f"{row.get('wall', math.nan):7.1f}")
+          f"{row.get('wall', math.nan):7.1f} {row.get('build', math.nan):7.2f} "
+          f"{row.get('solve', math.nan):7.1f} {row.get('iterations', 0):5d}")
     if not row["verified"] and row.get("reason"):
         print(f"          not verified: {row['reason'][:300]}")
 

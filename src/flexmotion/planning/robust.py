@@ -581,13 +581,16 @@ class RobustPlanner:
     # ------------------------------------------------------------------ planning
     def plan(self, move: Move, *, nominal: PlanResult | None = None, limits=None,
              progress: Callable[[str], None] | None = None, duration: float | None = None,
-             start: RobustResult | None = None) -> RobustResult:
+             start: RobustResult | None = None, backoff_rounds: int = backoff.ROUNDS
+             ) -> RobustResult:
         """Plan the robust move, from the nominal plan (planned here unless given).
 
         ``duration`` (s): a plan of exactly this move time that minimises the worst sampled
         model's residual energy (:mod:`flexmotion.planning.robust_worst`) instead of the
         minimum-time plan. ``start``: a fixed-duration robust plan of these models (e.g. at a
         neighbouring duration) to start from instead of the stretched nominal plan.
+        ``backoff_rounds``: re-solves with tightened bounds at most (0: the first solve is
+        the plan, verified but not backed off).
         """
         progress = (lambda message: None) if progress is None else progress
         self._progress = progress
@@ -617,7 +620,10 @@ class RobustPlanner:
         factors: dict[str, float] = {}
         every = self.options.hold_limits == "every_model"
         best = (solution, plans, {}) if _all_held(solution, plans, every) else None
-        for _ in range(backoff.ROUNDS):
+        if not (isinstance(backoff_rounds, int) and 0 <= backoff_rounds <= backoff.ROUNDS):
+            raise ConfigError(f"`backoff_rounds` must be an integer in 0…{backoff.ROUNDS}, "
+                              f"got {backoff_rounds!r}")
+        for _ in range(backoff_rounds):
             # As the nominal planner's back-off (flexmotion.planning.backoff): divide each NLP
             # bound a model exceeds between nodes by (1 + excess + margin), bounded below by
             # backoff.FLOOR, re-solve warm; judge on the user's limits.

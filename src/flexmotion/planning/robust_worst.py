@@ -29,13 +29,18 @@ import numpy as np
 
 from flexmotion import ocp
 
-__all__ = ["RESIDUAL_STRAIN_UNIT", "WORST_NAME", "energy_unit", "worst_residual_rows",
-           "worst_variable"]
+__all__ = ["RESIDUAL_STRAIN_UNIT", "WORST_FLOOR", "WORST_NAME", "energy_unit",
+           "worst_objective", "worst_residual_rows", "worst_variable"]
 
 #: Root-strain amplitude whose energy is one unit of the worst-case objective. The quintic
 #: of the paper's move leaves ~1e-4 at the nominal minimum time and 5 % of it is 5e-6, so
 #: near the trade-off's interesting plans s is O(1–100).
 RESIDUAL_STRAIN_UNIT = 1e-6
+#: Lower bound of s: a worst residual root strain of 1e-7 (1 % of 5 % of the quintic's at
+#: 1.5 × the paper move's minimum time). At s = 0 the rows E_k ≤ s would hold a quadratic
+#: form at its minimum, where its gradient vanishes (no constraint qualification): IPOPT crept
+#: at a constant objective for 200+ iterations there on the paper's move with 4 models.
+WORST_FLOOR = 1e-2
 #: Name of the epigraph parameter in the stacked problem.
 WORST_NAME = "worst_residual"
 
@@ -52,8 +57,9 @@ def energy_unit(robot, goal) -> float:
 
 
 def worst_variable() -> ocp.Variable:
-    """The epigraph variable s ≥ 0 (squared residual amplitude in units of the strain unit)."""
-    return ocp.Variable(WORST_NAME, 0.0, np.inf, scale=1.0, guess=1.0)
+    """The epigraph variable s ≥ ``WORST_FLOOR`` (a squared residual amplitude in units of
+    ``RESIDUAL_STRAIN_UNIT``)."""
+    return ocp.Variable(WORST_NAME, WORST_FLOOR, np.inf, scale=1.0, guess=1.0)
 
 
 def worst_residual_rows(robots, states, unit: float) -> ocp.BoundaryConstraint:
