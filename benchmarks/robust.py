@@ -1,11 +1,12 @@
 """Robust planning of the paper's move: time, robustness and solve cost, beside EI.
 
 Run with ``OPENBLAS_NUM_THREADS=1 python benchmarks/robust.py`` (``--quick`` for fewer
-models and curve points; ``--tradeoff`` adds the 5 % band against the move time from 1.0 to
-1.5 × the nominal minimum time). Prints tables; wall and CPU (process) time are both given
-because the machine is shared.
+models and curve points; ``--tradeoff`` adds the trade-off below, ``--tradeoff-only`` runs
+it alone). Prints tables; wall and CPU (process + children) time are both given because the
+machine is shared.
 
-1. The nominal minimum-time plan (refined to 1e-6, as ``flexmotion plan``): t_nom.
+1. The nominal minimum-time plan on the fixed 6 × 10 mesh (t_nom) and, unless
+   ``--no-refine``, refined to 1e-6 as ``flexmotion plan``: build and solve time.
 2. The robust multi-model plan for a stiffness error in ±20 % and a payload of 0–0.2 kg on
    the fixed 6 × 10 mesh: its t_f / t_nom, build and solve time against the nominal plan's
    on the same mesh, and per model the limits and residual.
@@ -13,6 +14,11 @@ because the machine is shared.
    payload 0 … 0.2 kg) of the robust plan, the nominal plan, the EI-shaped quintic (at its
    own duration) and, for each, the quintic of the same duration on the same robot: the
    worst ratio to that quintic and the 5 % bands.
+4. Trade-off: for each move time T in ``--ratios`` × t_nom, the robust plan of fixed
+   duration T that minimises the worst sampled model's residual energy (``--models``: which
+   models), its verification, build and solve time, and its 5 % bands by re-simulation over
+   stiffness −30 … +30 % and payload 0 … 0.2 kg; beside them the nominal plan and the
+   EI-shaped quintic; ``--figure`` writes the bands against T.
 """
 
 from __future__ import annotations

@@ -29,7 +29,8 @@ import numpy as np
 
 from flexmotion import ocp
 
-__all__ = ["RESIDUAL_STRAIN_UNIT", "WORST_FLOOR", "WORST_NAME", "energy_unit",
+__all__ = ["RESIDUAL_STRAIN_UNIT", "WORST_FLOOR", "WORST_NAME", "WORST_SMOOTHING",
+           "energy_unit",
            "worst_objective", "worst_residual_rows", "worst_variable"]
 
 #: Root-strain amplitude whose energy is one unit of the worst-case objective. The quintic
@@ -41,6 +42,12 @@ RESIDUAL_STRAIN_UNIT = 1e-6
 #: form at its minimum, where its gradient vanishes (no constraint qualification): IPOPT crept
 #: at a constant objective for 200+ iterations there on the paper's move with 4 models.
 WORST_FLOOR = 1e-2
+#: Weight of the models' averaged torque-rate regulariser (the minimum-time plan's,
+#: ε ∫Σ(u/ū_ref)² dt) in the worst-case objective. With the minimum-time weight alone (1) the
+#: torque rates of the paper's move rode ±ū and bulged 32–37 % past ū between the nodes of
+#: the 6 × 10 mesh at 1.15–1.3 × t_nom, beyond what back-off absorbs; at this weight the
+#: regulariser is ~0.1 units of s, the price of a residual ~3e-7 root strain.
+WORST_SMOOTHING = 1e3
 #: Name of the epigraph parameter in the stacked problem.
 WORST_NAME = "worst_residual"
 
@@ -79,9 +86,16 @@ def worst_residual_rows(robots, states, unit: float) -> ocp.BoundaryConstraint:
 
 
 def worst_objective(lagrange) -> ocp.Objective:
-    """min s, with the models' averaged torque-rate regulariser (``lagrange``, may be None) as
-    the tie-break once s is as small as the duration allows."""
+    """min s + ``WORST_SMOOTHING`` × the models' averaged torque-rate regulariser
+    (``lagrange``, may be None): a smooth torque rate the mesh resolves, and the tie-break once
+    s is at its floor."""
     def mayer(x0, xf, t0, tf, p):
         return p[0]
 
-    return ocp.Objective(mayer=mayer, lagrange=lagrange)
+    if lagrange is None:
+        return ocp.Objective(mayer=mayer)
+
+    def smoothing(x, u, t, p):
+        return WORST_SMOOTHING * lagrange(x, u, t, p)
+
+    return ocp.Objective(mayer=mayer, lagrange=smoothing)
