@@ -128,6 +128,9 @@ def main(argv=None) -> int:
                  nominal.timings["build"], nominal.timings["solve"]))
     t_nom = nominal.t_f
     if args.tradeoff_only:
+        print(f"nominal plan, 6 × 10 fixed: t_nom = {1e3 * t_nom:.3f} ms, {clock.wall:.1f} s "
+              f"wall, {clock.cpu:.1f} s CPU (build {nominal.timings['build']:.2f} s, solve "
+              f"{nominal.timings['solve']:.2f} s)")
         _tradeoff(planner, fixed, nominal, t_nom, args)
         return 0
     if not args.no_refine:
