@@ -140,9 +140,10 @@ def tradeoff_figure(rows, *, reference=None, target=None):
             limit, half, payload = target
             low, high = ((-scale * half, scale * half) if key == "stiffness_band"
                          else (0.0, payload))
-            ax.add_patch(plt.Rectangle((ratio.min(), low), limit - ratio.min(), high - low,
-                                       fill=False, linestyle="--", color="tab:red",
-                                       label="target"))
+            ax.add_patch(plt.Rectangle((1.0, low), limit - 1.0, high - low, fill=False,
+                                       linestyle="--", color="tab:red",
+                                       label=f"target: covered at ≤ {limit} ×"))
+            ax.set_xlim(left=min(0.98, ratio.min() - 0.02))
         ax.set_xlabel("move time / nominal minimum time")
         ax.set_ylabel(unit)
         ax.grid(True, alpha=0.3)
