@@ -10,20 +10,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import pathlib
 
 import numpy as np
 import pytest
+from robust_case import nominal_paper_case
 
-import flexmotion
 from flexmotion.errors import ConfigError
-from flexmotion.planning import load_config
-from flexmotion.planning.config import MeshOptions, RobustOptions, parse_config
+from flexmotion.planning.config import RobustOptions, parse_config
 from flexmotion.planning.robust import ModelSample, RobustPlanner, model_samples
-from flexmotion.planning.run import setup_from_config
 from flexmotion.sim import move_metrics, simulate, trajectory_from_plan
 
-EXAMPLE = pathlib.Path(flexmotion.__file__).parents[2] / "examples" / "paper_case.toml"
 STIFFER = 0.15  # the second model's stiffness error
 RESIDUAL_FRACTION = 0.05  # the robust residual on the stiffer robot, of the nominal plan's
 TORQUE_RTOL = 0.02  # model torque vs the torque the ideal servo needs, of the peak torque
@@ -31,11 +27,7 @@ TORQUE_RTOL = 0.02  # model torque vs the torque the ideal servo needs, of the p
 
 @pytest.fixture(scope="module")
 def planned():
-    config = load_config(EXAMPLE)
-    config = dataclasses.replace(config, mesh=MeshOptions(intervals=6, degree=10,
-                                                          refine=False))
-    planner = setup_from_config(config)
-    nominal = planner.plan(config.move)
+    config, planner, nominal = nominal_paper_case()
     options = RobustOptions(stiffness=(STIFFER, STIFFER), stiffness_samples=1)
     robust = RobustPlanner(planner, options).plan(config.move, nominal=nominal)
     return config, nominal, robust

@@ -10,12 +10,11 @@ leaves on the same robot.
 from __future__ import annotations
 
 import dataclasses
-import pathlib
 
 import numpy as np
 import pytest
+from robust_case import EXAMPLE, nominal_paper_case
 
-import flexmotion
 from flexmotion.errors import ConfigError
 from flexmotion.planning import load_config
 from flexmotion.planning.config import MeshOptions, RobustOptions
@@ -24,7 +23,6 @@ from flexmotion.planning.robust_worst import RESIDUAL_STRAIN_UNIT, WORST_FLOOR, 
 from flexmotion.planning.run import setup_from_config
 from flexmotion.sim import simulate, trajectory_from_plan
 
-EXAMPLE = pathlib.Path(flexmotion.__file__).parents[2] / "examples" / "paper_case.toml"
 STIFFER = 0.15  # the second model's stiffness error
 RATIO = 1.01  # the fixed move time, × the nominal minimum time: too short to cancel fully
 ENERGY_RTOL = 0.05  # NLP's residual energy against the re-simulation's (collocation 1e-6)
@@ -33,11 +31,7 @@ CONSERVATION_RTOL = 1e-5  # drift of the simulated energy after t_f (LSODA at rt
 
 @pytest.fixture(scope="module")
 def planned():
-    config = load_config(EXAMPLE)
-    config = dataclasses.replace(config, mesh=MeshOptions(intervals=6, degree=10,
-                                                          refine=False))
-    planner = setup_from_config(config)
-    nominal = planner.plan(config.move)
+    config, planner, nominal = nominal_paper_case()
     models = (ModelSample(), ModelSample(stiffness=STIFFER))
     robust_planner = RobustPlanner(planner, RobustOptions(stiffness=(STIFFER, STIFFER)),
                                    models=models)
