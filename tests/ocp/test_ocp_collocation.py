@@ -111,3 +111,13 @@ def test_mesh_positions_and_quadrature():
         Mesh((0.5, 0.5), (3,))
     with pytest.raises(ConfigError, match="breakpoints"):
         Mesh.from_breakpoints([0.0, 0.6, 0.4, 1.0], 3)
+
+
+def test_halved_mesh_keeps_every_breakpoint_and_degree():
+    """Mesh.halved: the old breakpoints plus every interval's midpoint, each half the degree
+    of its interval, so the same LGR points per unit time twice over."""
+    mesh = Mesh.from_breakpoints([0.0, 0.2, 0.7, 1.0], (3, 5, 4))
+    halved = mesh.halved()
+    np.testing.assert_allclose(halved.breakpoints, [0.0, 0.1, 0.2, 0.45, 0.7, 0.85, 1.0])
+    assert halved.degrees == (3, 3, 5, 5, 4, 4)
+    assert halved.n_points == 2 * mesh.n_points

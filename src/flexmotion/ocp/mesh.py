@@ -93,6 +93,13 @@ class Mesh:
             degrees = (int(degrees),) * (b.size - 1)
         return cls(fractions=tuple(np.diff(b).tolist()), degrees=tuple(degrees))
 
+    def halved(self) -> Mesh:
+        """This mesh with every interval split in two halves of the same degree."""
+        ends = self.breakpoints
+        middles = 0.5 * (ends[:-1] + ends[1:])
+        return Mesh.from_breakpoints(np.sort(np.concatenate([ends, middles])),
+                                     np.repeat(self.degrees, 2))
+
     # -- sizes --------------------------------------------------------------------------------
     @property
     def n_intervals(self) -> int:

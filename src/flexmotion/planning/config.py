@@ -1,7 +1,8 @@
 """The plan configuration: a TOML file read into frozen dataclasses, every key validated.
 
 A configuration has the tables ``[robot]``, ``[move]``, ``[limits]``, ``[objective]``,
-``[mesh]``, ``[solver]`` and ``[output]``; every table and every key is optional except the
+``[mesh]``, ``[solver]``, ``[output]`` and ``[robust]`` (its options in
+:mod:`flexmotion.planning.robust_config`); every table and every key is optional except the
 move. Unknown keys, wrong types, NaN or infinite numbers, out-of-range values and unknown
 units raise :class:`~flexmotion.errors.ConfigError` with a message that names the key (as a
 dotted path), shows the value and says what would be valid. The reference of every key is in
@@ -24,6 +25,7 @@ from typing import Any, Literal, get_args
 from flexmotion import checks
 from flexmotion.errors import ConfigError
 from flexmotion.planning.ipopt_policy import check_ipopt_options
+from flexmotion.planning.robust_config import RobustOptions, parse_robust
 
 __all__ = [
     "LIMIT_KEYS",
@@ -334,108 +336,6 @@ class RobotOptions:
                             PATH_SINGULARITY_BOUND, "(singularity measure; 0: off)")
 
 
-RobustMethod = Literal["multi_model", "sensitivity"]
-ROBUST_METHODS: tuple[str, ...] = get_args(RobustMethod)
-RobustSamples = Literal["grid", "diagonal"]
-#: [robust] keys: (unit, low, high) of each end of a range, checked on entry.
-ROBUST_RANGES: dict[str, tuple[str, float, float]] = {
-    "stiffness": ("relative error of the link stiffness", -0.9, 10.0),
-    "payload_mass": ("kg on the platform", 0.0, 100.0),
-    "payload_inertia": ("kg·m² about the platform centre", 0.0, 10.0),
-    "damping": ("damping ratio", 0.0, 0.9),
-}
-
-
-@dataclass(frozen=True, kw_only=True)
-class RobustOptions:
-    """Robust planning: one drive trajectory for a set of robot models (docs/robust.md).
-
-    Attributes
-    ----------
-    method : {"multi_model", "sensitivity"}
-        ``multi_model``: the same motor-angle trajectory applied to every sampled model,
-        each with its own torques, its limits held and at rest at t_f. ``sensitivity``: the
-        nominal model plus the first-order sensitivity of its motion to each range's
-        parameter, whose final elastic state is held at zero.
-    stiffness : (float, float)
-        Range of the relative error of the link stiffness (Young's modulus), e.g. (−0.2, 0.2).
-    payload_mass, payload_inertia : (float, float)
-        Range of the payload added to the platform (kg, kg·m²); mass and inertia vary
-        together (one payload).
-    damping : (float, float) or None
-        Range of the link damping ratio; None keeps the robot's.
-    stiffness_samples, payload_samples, damping_samples : int
-        Models sampled evenly across each range (ends included; 1 takes the middle).
-    samples : {"grid", "diagonal"}
-        ``grid``: every combination of the samples (and the nominal model). ``diagonal``:
-        the nominal model and max(stiffness_samples, payload_samples) models on the line
-        from the softest link with the heaviest payload to the stiffest with the lightest —
-        from the lowest to the highest natural frequency of the set.
-    hold_limits : {"every_model", "nominal"}
-        Which models hold the envelope, speed and Δη limits: every sampled model (each
-        with its own torques), or the nominal one only (the others keep the torque, torque
-        rate and stress bounds and their residual; for measuring what holding the limits for
-        every model costs).
-    residual_strain : float
-        Largest root strain (and strain-rate amplitude, ε̇/ω) each sampled model other
-        than the nominal may keep at t_f (``multi_model``); 0 puts every one at rest. The
-        nominal model always ends at rest at the goal.
-    curve_stiffness : (float, float)
-        Relative stiffness errors of the insensitivity curves.
-    curve_payload : float
-        Largest payload (kg) of the insensitivity curves (its inertia scaled in proportion
-        to the range's); 0 takes the range's upper end.
-    curve_points : int
-        Points per insensitivity curve.
-    """
-
-    method: RobustMethod = "multi_model"
-    stiffness: tuple[float, float] = (0.0, 0.0)
-    payload_mass: tuple[float, float] = (0.0, 0.0)
-    payload_inertia: tuple[float, float] = (0.0, 0.0)
-    damping: tuple[float, float] | None = None
-    stiffness_samples: int = 3
-    payload_samples: int = 2
-    damping_samples: int = 2
-    samples: RobustSamples = "grid"
-    hold_limits: Literal["every_model", "nominal"] = "every_model"
-    residual_strain: float = 0.0
-    curve_stiffness: tuple[float, float] = (-0.3, 0.3)
-    curve_payload: float = 0.0
-    curve_points: int = 13
-
-    def __post_init__(self) -> None:
-        checks.choice(self.method, "robust.method", ROBUST_METHODS)
-        checks.choice(self.samples, "robust.samples", get_args(RobustSamples))
-        checks.choice(self.hold_limits, "robust.hold_limits", ("every_model", "nominal"))
-        for key, (unit, low, high) in ROBUST_RANGES.items():
-            value = getattr(self, key)
-            if value is None and key == "damping":
-                continue
-            object.__setattr__(self, key, _range(value, f"robust.{key}", low, high, unit))
-        object.__setattr__(self, "curve_stiffness", _range(
-            self.curve_stiffness, "robust.curve_stiffness", -0.9, 10.0,
-            ROBUST_RANGES["stiffness"][0]))
-        for key in ("stiffness_samples", "payload_samples", "damping_samples"):
-            checks.integer(getattr(self, key), f"robust.{key}", 1, 9)
-        checks.integer(self.curve_points, "robust.curve_points", 3, 101)
-        checks.in_range(self.residual_strain, "robust.residual_strain", 0.0, 1e-2, "")
-        checks.in_range(self.curve_payload, "robust.curve_payload", 0.0, 100.0, "kg")
-
-
-def _range(value: Any, key: str, low: float, high: float, unit: str) -> tuple[float, float]:
-    """A pair [a, b] with low ≤ a ≤ b ≤ high (a number a means [a, a])."""
-    if isinstance(value, int | float) and not isinstance(value, bool):
-        value = (value, value)
-    if not isinstance(value, list | tuple) or len(value) != 2:
-        raise ConfigError(f"`{key}` must be a range [low, high] ({unit}), got {value!r}")
-    a, b = (checks.in_range(v, f"{key}[{i}]", low, high, unit) for i, v in enumerate(value))
-    if a > b:
-        raise ConfigError(f"`{key}` must be a range [low, high] with low ≤ high ({unit}), "
-                          f"got {list(value)!r}")
-    return (a, b)
-
-
 @dataclass(frozen=True)
 class PlanConfig:
     """Everything ``flexmotion plan`` needs, validated, SI.
@@ -517,7 +417,7 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<dict>",
         mesh=_parse_mesh(checks.table(data, "mesh")),
         solver=_parse_solver(checks.table(data, "solver")),
         output=_parse_output(checks.table(data, "output")),
-        robust=_parse_robust(checks.table(data, "robust")) if "robust" in data else None,
+        robust=parse_robust(checks.table(data, "robust")) if "robust" in data else None,
         source=source,
     )
 
@@ -697,8 +597,3 @@ def _parse_output(table: Mapping[str, Any]) -> OutputOptions:
         if key in options:
             options[key] = checks.number(options[key], f"output.{key}")
     return OutputOptions(**options)
-
-
-def _parse_robust(table: Mapping[str, Any]) -> RobustOptions:
-    checks.check_keys(table, tuple(RobustOptions.__dataclass_fields__), "robust")
-    return RobustOptions(**table)

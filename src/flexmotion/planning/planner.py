@@ -43,6 +43,7 @@ from flexmotion.planning.config import (
     ObjectiveOptions,
     SolverOptions,
 )
+from flexmotion.planning.deadline import MOVE_CPU_BUDGET, Deadline
 from flexmotion.planning.guess import QuinticGuess, quintic_guess
 from flexmotion.planning.problem import PATH_SINGULARITY_BOUND, PointToPoint
 from flexmotion.planning.result import PlanResult
@@ -112,36 +113,7 @@ PROGRESS_EVERY = 10
 #: Controller rate of the exported table the verification checks, unless the Planner is
 #: given the configuration's ``output.rate_hz``.
 DEFAULT_RATE_HZ = 1000.0
-#: CPU seconds (this process's) one move may spend before its IPOPT solves are stopped
-#: (IPOPT's iteration callback returns "stop"): a move that cannot be planned then ends with
-#: the last converged mesh and a one-line reason, never by a wall-time kill. Measured on the
-#: 2-core machine (one BLAS thread): verified moves of benchmarks/workspace.py took
-#: 17–69 s (median ~30 s); the outliers that did not finish crept through 300-iteration
-#: solves on 950–1000-point meshes at 1–2 s per iteration (> 400 s).
-MOVE_CPU_BUDGET = 180.0
-
 Progress = Callable[[str], None]
-
-
-@dataclass(frozen=True)
-class Deadline:
-    """When a move's budget runs out, on two clocks (``math.inf``: never).
-
-    Attributes
-    ----------
-    cpu : float
-        ``time.process_time()`` of this process (the CPU budget).
-    wall : float
-        ``time.monotonic()`` (a caller's wall-time limit, e.g. a batch worker's, so the
-        plan ends with its reason before the caller's kill).
-    """
-
-    cpu: float = math.inf
-    wall: float = math.inf
-
-    def passed(self) -> bool:
-        """Whether either clock is past its deadline."""
-        return time.process_time() > self.cpu or time.monotonic() > self.wall
 
 
 def _quiet(message: str) -> None:
@@ -536,7 +508,7 @@ class Planner:
         if solution.success or self.out_of_budget(run):
             return solution if solution.success else None
         # A smaller step: every interval of the kept mesh halved, from its primal point.
-        halved = halved_mesh(refined.mesh)
+        halved = refined.mesh.halved()
         run.progress(f"rescue: that failed too ({solution.status}); stepping back to the "
                      f"kept mesh with its intervals halved ({halved.n_points} points)")
         solution = self._solve(run, halved, run.problem, refined, kind="rescue, halved")
@@ -625,9 +597,8 @@ class Planner:
     def budget_note(self, run: PlanRun) -> str:
         """One phrase: which budget ran out, and where."""
         last = run.history[-1] if run.history else {"points": 0}
-        which = (f"CPU budget ({self.cpu_budget:g} s)"
-                 if time.process_time() > self._deadline.cpu else "wall-time limit")
-        return f"the move's {which} ran out on the {last['points']}-point mesh"
+        return (f"the move's {self._deadline.what_ran_out(self.cpu_budget)} ran out on the "
+                f"{last['points']}-point mesh")
 
     def _result(self, run: PlanRun, *, solution=None, verification=...) -> PlanResult:
         """The PlanResult of ``run`` (or of another ``solution`` of it)."""
@@ -678,14 +649,6 @@ class Planner:
                                   solver=self.solver_options, rigid=True,
                                   singularity_bound=self.singularity_bound)
         return self._rigid.plan(move, limits=limits, verify=False)
-
-
-def halved_mesh(mesh: ocp.Mesh) -> ocp.Mesh:
-    """``mesh`` with every interval split in two halves of the same degree."""
-    ends = mesh.breakpoints
-    middles = 0.5 * (ends[:-1] + ends[1:])
-    return ocp.Mesh.from_breakpoints(np.sort(np.concatenate([ends, middles])),
-                                     np.repeat(mesh.degrees, 2))
 
 
 def _mm(pose) -> str:
