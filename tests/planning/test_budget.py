@@ -8,8 +8,8 @@ import pytest
 
 from flexmotion.errors import ConfigError
 from flexmotion.planning import MeshOptions, Move, ObjectiveOptions, Planner
-from flexmotion.planning.diagnose import plan_with_retries
 from flexmotion.planning.deadline import Deadline
+from flexmotion.planning.diagnose import plan_with_retries
 from flexmotion.robots import reference_parameters
 
 Y0 = 0.1875 / math.sqrt(3)
