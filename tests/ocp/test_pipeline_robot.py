@@ -27,7 +27,7 @@ TOLERANCE, PATH_TOLERANCE = 1e-4, 1e-3  # 1e-6 takes ~15 s here (benchmarks/plan
 # iterations, its refined-mesh IPOPT options and its path-row screening.
 REFINED_IPOPT = {
     "mumps_pivtol": 1e-3,
-    "mumps_pivot_order": 0,
+    "mumps_pivot_order": 6,
     "bound_mult_init_method": "mu-based",
     "constr_mult_init_max": 0.0,
 }
