@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import shutil
 from collections import OrderedDict
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -27,6 +28,7 @@ __all__ = [
     "COMPILE_DERIVATIVES",
     "JIT_FLAGS",
     "JIT_MIN_WORK",
+    "PerPoint",
     "gather",
     "mapped",
     "per_point_derivatives",
@@ -104,18 +106,27 @@ def mapped(fun: ca.Function, n: int, threads: int) -> ca.Function:
     return fun.map(n, "thread", threads) if threads > 1 else fun.map(n)
 
 
-def per_point_derivatives(
-    phi_fun: ca.Function, n_points: int, mode: str = "auto"
-) -> tuple[ca.Function, ...]:
+class PerPoint(NamedTuple):
+    """The per-point Functions the structured derivatives map over the points."""
+
+    jac: ca.Function
+    grad: ca.Function
+    hess: ca.Function
+    #: The compiled copy of the constraint rows Φ (the same numbers as the SX function at a
+    #: half the time), or None when the derivatives run in the virtual machine.
+    rows: ca.Function | None
+
+
+def per_point_derivatives(phi_fun: ca.Function, n_points: int, mode: str = "auto") -> PerPoint:
     """Per-point Jacobian of (Φ, objective), objective gradient and Lagrangian Hessian.
 
     Functions of (z, [k; c]) (and, for the Hessian, the point's multipliers and the objective
     weight), cached on ``phi_fun``: the scales are inputs, so all meshes and moves of one
-    problem structure share them. The Jacobian and Hessian run compiled (one library, built
-    once per machine, :mod:`flexmotion.ocp.compiled`) when a C compiler is available and
-    ``n_points`` × Hessian instructions exceeds ``JIT_MIN_WORK``, or when a smaller mesh
-    finds the library cached or compiled already; ``mode`` is ``compile_derivatives`` of
-    :func:`transcribe`.
+    problem structure share them. The Jacobian, the Hessian and the rows Φ themselves run
+    compiled (one library, built once per machine, :mod:`flexmotion.ocp.compiled`) when a C
+    compiler is available and ``n_points`` × Hessian instructions exceeds ``JIT_MIN_WORK``,
+    or when a smaller mesh finds the library cached or compiled already; ``mode`` is
+    ``compile_derivatives`` of :func:`transcribe`.
     """
     key = phi_fun.serialize()
     entry = _COMPILED.get(key)
@@ -129,24 +140,27 @@ def per_point_derivatives(
             "grad": ca.Function("grad_pt", [z, kst], [ca.jacobian(obj, z)], PER_POINT_OPTIONS),
             "jac": ca.Function("jac_pt", [z, kst], [jac], PER_POINT_OPTIONS),
             "hess": ca.Function("hess_pt", [z, kst, lam_pt, lam_f], [hess], PER_POINT_OPTIONS),
+            "rows": ca.Function("rows_pt", [z, kst], [phi], PER_POINT_OPTIONS),
         }
-        entry["library"] = compiled.Library((entry["jac"], entry["hess"]))
+        entry["library"] = compiled.Library((entry["jac"], entry["hess"], entry["rows"]))
         _COMPILED[key] = entry
         while len(_COMPILED) > COMPILED_CACHE_SIZE:
             _COMPILED.popitem(last=False)
     _COMPILED.move_to_end(key)
-    jac_pt, hess_pt = entry["jac"], entry["hess"]
+    library = None
     if mode != "never":
-        worth = n_points * hess_pt.n_instructions() > JIT_MIN_WORK
+        worth = n_points * entry["hess"].n_instructions() > JIT_MIN_WORK
         library = entry["library"].functions(
             worth=worth, prefetch=mode == "prefetch", compiler=COMPILER, flags=JIT_FLAGS
         )
-        jac_pt, hess_pt = library or (jac_pt, hess_pt)
-    return jac_pt, entry["grad"], hess_pt
+    if library:
+        jac_pt, hess_pt, rows_pt = library
+        return PerPoint(jac_pt, entry["grad"], hess_pt, rows_pt)
+    return PerPoint(entry["jac"], entry["grad"], entry["hess"], None)
 
 
 def structured_derivatives(
-    layout, phi_fun, bnd_fun, zidx, bidx, kconst, dmat, n_phi, nb, nlp, threads, compile_mode,
+    layout, per_point: PerPoint, bnd_fun, zidx, bidx, kconst, dmat, n_phi, nb, nlp, threads,
     controls,
 ):
     """Custom grad_f, jac_g and hess_lag from per-point derivative Functions.
@@ -157,7 +171,7 @@ def structured_derivatives(
     n_pts, n_w = layout.n_points, layout.size
     n_g = n_phi * n_pts + nb + controls.count
     nx = layout.n_x
-    jac_pt, grad_pt, hess_pt = per_point_derivatives(phi_fun, n_pts, compile_mode)
+    jac_pt, grad_pt, hess_pt = per_point.jac, per_point.grad, per_point.hess
     lam_f = ca.SX.sym("lam_f")
     zb = bnd_fun.sx_in(0)
     bnd = bnd_fun(zb)
@@ -251,9 +265,15 @@ def structured_derivatives(
     hm = mapped(hess_pt, n_pts, threads)(Z, kconst, lam_pts, ca.repmat(lam_f_mx, 1, n_pts))
     hb = hess_b(wb, lam_g_mx[n_phi * n_pts : n_phi * n_pts + nb], lam_f_mx)
     hess_nz = r_pt @ _nz(hm) + (r_b @ _nz(hb) if hbr.size else 0)
+    # CasADi's signatures of grad_f and jac_g carry f and g beside the derivative, but its
+    # IPOPT interface takes f and g from nlp_f and nlp_g only (the same iterates to the last
+    # digit with garbage in these outputs, measured on the paper's case): zeros of their
+    # shape spare an evaluation of every row per Jacobian (3.9 ms at 467 points).
+    n_f_rows = nlp["f"].numel()
     return {
-        "grad_f": ca.Function("grad_f", [w, par], [nlp["f"], ca.densify(ca.MX(grad_sp, grad_nz))]),
-        "jac_g": ca.Function("jac_g", [w, par], [nlp["g"], ca.MX(jac_sp, jac_nz)]),
+        "grad_f": ca.Function("grad_f", [w, par], [ca.MX.zeros(n_f_rows, 1),
+                                                   ca.densify(ca.MX(grad_sp, grad_nz))]),
+        "jac_g": ca.Function("jac_g", [w, par], [ca.MX.zeros(n_g, 1), ca.MX(jac_sp, jac_nz)]),
         "hess_lag": ca.Function(
             "hess_lag", [w, par, lam_f_mx, lam_g_mx], [ca.MX(hess_sp, hess_nz)]
         ),

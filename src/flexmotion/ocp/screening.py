@@ -145,7 +145,7 @@ class RowScreen:
         """
         nlp, options = transcription.nlp, dict(transcription.options)
         index = self.index
-        screened = {"x": nlp["x"], "f": nlp["f"], "g": nlp["g"][index]}
+        screened = {"x": nlp["x"], "f": nlp["f"], "g": transcription.g_evaluated[index]}
         if "jac_g" not in options:  # CasADi differentiates the screened NLP itself
             return screened, options
         w, par = nlp["x"], ca.MX.sym("p", 0, 1)

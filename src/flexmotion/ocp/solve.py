@@ -373,7 +373,11 @@ class Solver:
         if options.max_wall_time is not None:
             ipopt["max_wall_time"] = float(options.max_wall_time)
         ipopt.update(ipopt_options)
-        opts = {"ipopt": ipopt, "print_time": bool(verbose), "error_on_fail": False}
+        # No nlp_grad: CasADi builds it by differentiating f and g for λ_p, which this NLP
+        # has none of (no NLP parameters) and the compiled rows (Transcription.g_evaluated)
+        # could not give.
+        opts = {"ipopt": ipopt, "print_time": bool(verbose), "error_on_fail": False,
+                "no_nlp_grad": True}
         opts.update(self.transcription.options)
         self._opts = opts
         self._user_ipopt = ipopt_options
@@ -397,15 +401,16 @@ class Solver:
     def _constraints(self) -> ca.Function:
         """w -> g of the full NLP (scaled), built on first use."""
         if self._g_function is None:
-            nlp = self.transcription.nlp
-            self._g_function = ca.Function("g", [nlp["x"]], [nlp["g"]])
+            tr = self.transcription
+            self._g_function = ca.Function("g", [tr.nlp["x"]], [tr.g_evaluated])
         return self._g_function
 
     def _make_nlpsol(self, name: str, opts: dict):
         """IPOPT on the NLP, or on its screened rows (:mod:`flexmotion.ocp.screening`)."""
         tr = self.transcription
         if self.screen is None:
-            return ca.nlpsol(name, "ipopt", tr.nlp, opts)
+            nlp = {"x": tr.nlp["x"], "f": tr.nlp["f"], "g": tr.g_evaluated}
+            return ca.nlpsol(name, "ipopt", nlp, opts)
         nlp, derivatives = self.screen.nlp(tr)
         return ca.nlpsol(name, "ipopt", nlp, {**opts, **derivatives})
 

@@ -53,7 +53,13 @@ import numpy as np
 from flexmotion.errors import ConfigError
 from flexmotion.ocp import collocation
 from flexmotion.ocp.control_degree import ControlRows, control_rows
-from flexmotion.ocp.derivatives import COMPILE_DERIVATIVES, gather, mapped, structured_derivatives
+from flexmotion.ocp.derivatives import (
+    COMPILE_DERIVATIVES,
+    gather,
+    mapped,
+    per_point_derivatives,
+    structured_derivatives,
+)
 from flexmotion.ocp.layout import Layout, Scales
 from flexmotion.ocp.mesh import Mesh
 from flexmotion.ocp.problem import Explicit, Problem, _as_list
@@ -224,6 +230,10 @@ class Transcription:
         Unscaled per-point (x, v, u, t, p) -> (dynamics residual, path, lagrange) (SX inside).
     controls : ControlRows
         The linear rows of controls of lower degree (:mod:`flexmotion.ocp.control_degree`).
+    g_evaluated : MX
+        ``nlp["g"]`` as IPOPT evaluates it: the per-point rows through their compiled copy
+        when the derivatives are compiled (the same numbers, 3.6 → 1.7 ms at 467 points),
+        else ``nlp["g"]`` itself. ``nlp["g"]`` stays symbolic, so CasADi can differentiate it.
     """
 
     problem_structure: tuple
@@ -236,6 +246,7 @@ class Transcription:
     path_rows: list
     boundary_rows: list
     controls: ControlRows
+    g_evaluated: ca.MX
 
     @property
     def n_dynamics_rows(self) -> int:
@@ -467,27 +478,35 @@ def transcribe(
     dmat = _radau_matrix(mesh)
     # constraints and objective as separate maps: evaluating f (or its gradient) must not
     # evaluate every constraint row (or the whole Jacobian)
-    Phi = mapped(ca.Function("rows", [z, kst_c], [phi]), n_pts, threads)(Z, kconst)
+    rows_fun = ca.Function("rows", [z, kst_c], [phi])
     Obj = mapped(ca.Function("obj", [z, kst_c], [obj]), n_pts, threads)(Z, kconst)
     Xs = ca.reshape(w[layout.x], nx, mesh.n_nodes)
-    Phi = ca.vertcat(Phi[:nx, :] + Xs @ ca.sparsify(ca.DM(dmat.T)), Phi[nx:, :])
+    collocation = Xs @ ca.sparsify(ca.DM(dmat.T))
     bvals = bnd_fun(w[bidx.tolist()])
     nb = sum(user.boundary_rows)
-    g_expr = ca.vertcat(ca.vec(Phi), bvals[list(range(nb))]) if nb else ca.vec(Phi)
     controls = control_rows([c.degree for c in problem.controls], mesh, layout)
-    if controls.count:
-        tie = ca.DM.triplet(controls.rows.tolist(), controls.cols.tolist(),
-                            ca.DM(controls.values), controls.count, layout.size)
-        g_expr = ca.vertcat(g_expr, ca.mtimes(tie, w))
-    f_expr = ca.sum2(Obj) + bvals[nb]
-    nlp = {"x": w, "f": f_expr, "g": g_expr}
+    tie = (ca.mtimes(ca.DM.triplet(controls.rows.tolist(), controls.cols.tolist(),
+                                   ca.DM(controls.values), controls.count, layout.size), w)
+           if controls.count else None)
+
+    def constraints(rows: ca.Function) -> ca.MX:
+        """g with the per-point rows evaluated by ``rows`` (SX or its compiled copy)."""
+        Phi = mapped(rows, n_pts, threads)(Z, kconst)
+        Phi = ca.vertcat(Phi[:nx, :] + collocation, Phi[nx:, :])
+        parts = [ca.vec(Phi), *([bvals[list(range(nb))]] if nb else []),
+                 *([tie] if tie is not None else [])]
+        return ca.vertcat(*parts)
+
+    nlp = {"x": w, "f": ca.sum2(Obj) + bvals[nb], "g": constraints(rows_fun)}
     if derivatives == "casadi":
-        options = {"expand": bool(expand)}
+        options, g_evaluated = {"expand": bool(expand)}, nlp["g"]
     else:
+        per_point = per_point_derivatives(phi_fun, n_pts, compile_derivatives)
         options = structured_derivatives(
-            layout, phi_fun, bnd_fun, zidx, bidx, kconst, dmat, n_phi, nb, nlp, threads,
-            compile_derivatives, controls,
+            layout, per_point, bnd_fun, zidx, bidx, kconst, dmat, n_phi, nb, nlp, threads,
+            controls,
         )
+        g_evaluated = nlp["g"] if per_point.rows is None else constraints(per_point.rows)
     return Transcription(
         problem.structure(),
         mesh,
@@ -499,6 +518,7 @@ def transcribe(
         user.path_rows,
         user.boundary_rows,
         controls,
+        g_evaluated,
     )
 
 
