@@ -94,6 +94,30 @@ def test_second_mesh_and_scales_reuse_the_per_point_functions_and_stay_exact(
         cases.assert_structured_derivatives_equal_ad(tr, w0, lf0, lg0)
 
 
+@pytest.mark.parametrize("min_work", [0, 10**12], ids=["compiled", "interpreted"])
+def test_ipopt_evaluates_the_same_rows_as_the_symbolic_nlp(min_work, monkeypatch):
+    # IPOPT's g (the rows through their compiled copy when compiled) equals the symbolic
+    # nlp["g"] CasADi differentiates, bit for bit, on a mesh of uneven intervals; and the
+    # compiled copy is what runs when the derivatives are compiled.
+    problem = _problem()
+    mesh = ocp.Mesh.from_breakpoints([0.0, 0.2, 0.7, 1.0], [5, 3, 6])
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", min_work)
+    derivatives._COMPILED.clear()
+    tr = transcribe(problem, mesh, guess=initial_guess(problem, mesh))
+    w = tr.nlp["x"]
+    evaluated = ca.Function("g", [w], [tr.g_evaluated])
+    symbolic = ca.Function("g", [w], [tr.nlp["g"]])
+    classes = {f.name(): f.class_name() for f in evaluated.find_functions()}
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        w0 = rng.uniform(-1.0, 1.0, tr.layout.size)
+        assert np.array_equal(np.asarray(evaluated(w0)), np.asarray(symbolic(w0)))
+    if min_work == 0 and derivatives.COMPILER is not None:
+        assert classes["rows_pt"] == "External"
+    else:
+        assert "rows_pt" not in classes and tr.g_evaluated is tr.nlp["g"]
+
+
 def test_compiled_and_interpreted_per_point_functions_solve_alike(monkeypatch):
     # The same NLP solved with the compiled per-point derivatives and with CasADi's virtual
     # machine (no compiler): same iterations and optimum.
