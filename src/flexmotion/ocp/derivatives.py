@@ -20,7 +20,6 @@ from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sps
 
 from flexmotion.ocp import compiled
 
@@ -77,18 +76,15 @@ def _scatter(n_rows: int, n_cols: int, rows, cols, sources: list[tuple]):
     sparsity = ca.Sparsity(n_rows, n_cols, colind.tolist(), (unique % n_rows).tolist())
     mats = []
     for entries, n_src, positions in sources:
-        m = sps.csc_matrix(
-            (np.ones(len(positions)), (inverse[entries], positions)), shape=(unique.size, n_src)
-        )
-        mats.append(_dm(m))
+        # each source nonzero goes to one global entry: one 1 per used column of P
+        target = np.full(n_src, -1, dtype=np.int64)
+        target[np.asarray(positions, dtype=np.int64)] = inverse[entries]
+        used = target >= 0
+        p_colind = np.concatenate([[0], np.cumsum(used)])
+        pattern = ca.Sparsity(int(unique.size), int(n_src), p_colind.tolist(),
+                              target[used].tolist())
+        mats.append(ca.DM(pattern, 1.0))
     return sparsity, mats
-
-
-def _dm(m: sps.csc_matrix) -> ca.DM:
-    m = sps.csc_matrix(m)
-    m.sum_duplicates()
-    sp = ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist())
-    return ca.DM(sp, m.data.tolist())
 
 
 def _nz(m: ca.MX) -> ca.MX:
