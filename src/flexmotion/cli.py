@@ -180,6 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     (exit 130) for Ctrl-C.
     """
     previous = signal.getsignal(signal.SIGINT)
+    if _AS_COMMAND:
+        _import_engine(sys.argv[1:] if argv is None else argv)
     catch_interrupts()
     try:
         with warnings.catch_warnings():
@@ -198,6 +200,28 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if signal.getsignal(signal.SIGINT) is not previous and previous is not None:
             signal.signal(signal.SIGINT, previous)
+
+
+#: What a command imports anyway, with the C extensions (NumPy, SciPy, CasADi; Matplotlib and
+#: Pillow for the commands that draw): imported first, while Ctrl-C still ends the start-up at
+#: once (exit 130). A KeyboardInterrupt raised inside an extension's initialisation left it
+#: half-imported: an ImportError, then C++'s abort (exit −6) instead of the one line and 130.
+ENGINE_MODULES = ("flexmotion.planning", "flexmotion.planning.run")
+DRAWING_MODULES = ("flexmotion.report.plan_figures", "flexmotion.report.animation")
+DRAWING_COMMANDS = ("plan", "compare", "report", "batch")
+
+
+def _import_engine(argv) -> None:  # pragma: no cover - the command's own start-up
+    """Import the modules the command will need, unless only help or the version is asked."""
+    import importlib
+
+    words = [str(a) for a in argv]
+    if any(w in ("-h", "--help", "--version") for w in words):
+        return
+    command = next((w for w in words if not w.startswith("-")), None)
+    drawing = DRAWING_MODULES if command in DRAWING_COMMANDS else ()
+    for name in (*ENGINE_MODULES, *drawing):
+        importlib.import_module(name)
 
 
 def _exit_interrupted() -> None:  # pragma: no cover - the command's own exit

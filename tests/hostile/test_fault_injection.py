@@ -121,6 +121,22 @@ def test_plan_killed_or_interrupted_anywhere_keeps_one_whole_set(tmp_path):
     _no_leftovers(out)
 
 
+def test_ctrl_c_while_the_command_imports_its_engine_exits_130_in_one_line(tmp_path):
+    # A SIGINT during the start-up imports (NumPy, SciPy, CasADi, Matplotlib: ~1 s) ends the
+    # command at once with the one line and 130 — never a half-imported extension, an
+    # ImportError and C++'s abort (exit −6). Signals spread over the import phase.
+    config = tmp_path / "case.toml"
+    config.write_text(PLAN.format(goal_x=207.5, duration=0.16))
+    out = tmp_path / "out"
+    for after in (0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.8, 0.95):
+        code, err, _ = _run(["plan", config, "--out", out, "-q"], tmp_path, after=after,
+                            sig=signal.SIGINT)
+        assert not TRACEBACK.search(err) and "ImportError" not in err, err
+        assert code == 130 and err.strip().splitlines()[-1] == \
+            "interrupted; nothing written", (after, code, err)
+        assert not out.exists() or _plan_set(out) is None  # nothing written
+
+
 def _rows(out: Path) -> list[tuple]:
     with sqlite3.connect(out / "results.sqlite") as db:
         return db.execute("SELECT key, status, attempts, trajectory FROM moves").fetchall()
