@@ -133,6 +133,47 @@ def test_every_allowed_ipopt_option_is_accepted_by_ipopt():
             assert status != "Invalid_Option", f"IPOPT refused {name} = {value!r}"
 
 
+@pytest.mark.parametrize("table, reason", [
+    ("mumps_pivtolmax = 1e-4", r"mumps_pivtol = 0.001 \(the planner's\) must not exceed "
+     r"`solver.ipopt.mumps_pivtolmax` = 0.0001"),
+    ("min_refinement_steps = 20", r"`solver.ipopt.min_refinement_steps` = 20 must not exceed "
+     r"max_refinement_steps = 10 \(IPOPT's default\)"),
+    ("mumps_pivtol = 0.5\nmumps_pivtolmax = 0.2", r"`solver.ipopt.mumps_pivtol` = 0.5 must "
+     r"not exceed `solver.ipopt.mumps_pivtolmax` = 0.2"),
+])
+def test_ipopt_options_out_of_order_with_their_partner_are_refused(table, reason, tmp_path,
+                                                                   capsys, no_solve):
+    # Each value is within its own range; together with its partner (the user's, the
+    # planner's or IPOPT's default) IPOPT would refuse it (checked below), so the check
+    # refuses it first, in one line, before anything is built.
+    path = _write(tmp_path, TINY_PLAN + f"\n[solver.ipopt]\n{table}\n")
+    for command in ("check", "plan"):
+        argv = [command, path] + (["--out", tmp_path / "out"] if command == "plan" else [])
+        code, _, err = run_cli(argv, capsys)
+        assert_one_line(err, code, match=reason)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["case.toml"]
+
+
+def test_ipopt_itself_refuses_the_pairs_out_of_order():
+    """The independent side of the ordered-pair check: IPOPT ends on Invalid_Option with each
+    pair reversed, and accepts them in order."""
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+
+    def status(options):
+        probe = ca.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
+                          {"ipopt": {**options, "sb": "yes", "print_level": 0},
+                           "print_time": False, "error_on_fail": False})
+        probe(x0=0.0)
+        return probe.stats()["return_status"]
+
+    for (low, _), (high, _) in ipopt_policy.ORDERED:
+        small, large = (1e-4, 1e-3) if low.startswith("mumps") else (2, 5)
+        assert status({low: large, high: small}) == "Invalid_Option", (low, high)
+        assert status({low: small, high: large}) != "Invalid_Option", (low, high)
+
+
 def _double_integrator(x, u, t, p):
     import casadi as ca
 

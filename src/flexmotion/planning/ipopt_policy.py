@@ -22,7 +22,27 @@ from typing import Any
 from flexmotion import checks
 from flexmotion.errors import ConfigError
 
-__all__ = ["ALLOWED", "REFUSED", "check_ipopt_options"]
+__all__ = ["ALLOWED", "ORDERED", "PLANNER_IPOPT", "REFUSED", "check_ipopt_options",
+           "check_ordered"]
+
+#: IPOPT options of every planner solve (the user's ``solver.ipopt`` override them). MUMPS's
+#: default pivot tolerance (1e-6) misjudges the inertia of this KKT system: on the refined
+#: paper case (467 points) IPOPT then needed 39 factorisations and 229 back-solves in 20
+#: iterations, with 1e-3 22 and 66 in 21, for a 4 % larger factor.
+#: MUMPS's QAMD ordering (6: approximate minimum degree that sets quasi-dense rows aside, here
+#: the final time's column, which every collocation row has) instead of the Solver's AMF (2)
+#: or plain AMD (0): on an idle machine the refined paper case spends 0.15 instead of 0.50 s
+#: CPU in MUMPS's symbolic analyses and 2.07 instead of 2.59 s in IPOPT's linear solves, the
+#: plan 4.6–4.9 s against 5.1–6.0 s (paired runs); the three next moves 4–15 % less; same
+#: meshes, iterations within ±2 and t_f to 7 digits. AMD was 5.65 s against AMF's 7.16 s.
+PLANNER_IPOPT = {"mumps_pivtol": 1e-3, "mumps_pivot_order": 6}
+#: Options IPOPT requires in order (low ≤ high), with IPOPT's own defaults: a configuration
+#: that sets one of a pair against the other's value (its own, the planner's or IPOPT's)
+#: would pass the per-option ranges and then fail in IPOPT's initialisation.
+ORDERED = (
+    (("mumps_pivtol", 1e-6), ("mumps_pivtolmax", 0.1)),
+    (("min_refinement_steps", 1), ("max_refinement_steps", 10)),
+)
 
 YES_NO = ("yes", "no")
 #: Finite float option in [low, high].
@@ -180,5 +200,21 @@ def check_ipopt_options(options: Mapping[str, Any], where: str = "solver.ipopt")
             checked[key] = checks.integer(value, name, rule[1], rule[2])
         else:
             checked[key] = checks.choice(value, name, rule)
+    check_ordered(checked, where)
     return checked
 
+
+def check_ordered(options: Mapping[str, Any], where: str = "solver.ipopt") -> None:
+    """Raise a one-line ConfigError where ``options`` on top of :data:`PLANNER_IPOPT` (as IPOPT
+    gets them) break an :data:`ORDERED` pair; an option neither sets has IPOPT's default."""
+    for (low, low_default), (high, high_default) in ORDERED:
+        def value(key, default):
+            if key in options:
+                return options[key], f"`{where}.{key}` = {options[key]!r}"
+            if key in PLANNER_IPOPT:
+                return PLANNER_IPOPT[key], f"{key} = {PLANNER_IPOPT[key]!r} (the planner's)"
+            return default, f"{key} = {default!r} (IPOPT's default)"
+
+        (a, said_a), (b, said_b) = value(low, low_default), value(high, high_default)
+        if a > b:
+            raise ConfigError(f"{said_a} must not exceed {said_b}: IPOPT needs {low} ≤ {high}")

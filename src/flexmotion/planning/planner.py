@@ -45,6 +45,7 @@ from flexmotion.planning.config import (
 )
 from flexmotion.planning.deadline import MOVE_CPU_BUDGET, Deadline
 from flexmotion.planning.guess import QuinticGuess, quintic_guess
+from flexmotion.planning.ipopt_policy import PLANNER_IPOPT, check_ordered
 from flexmotion.planning.problem import PATH_SINGULARITY_BOUND, PointToPoint
 from flexmotion.planning.result import PlanResult
 from flexmotion.planning.singular import check_line_crossings
@@ -77,17 +78,6 @@ REFINED_DEGREES = (4, 8)
 #: on the paper case 10 converged in 4 refinements (467 points), 1 in 8 (405 points), 30 and
 #: 100 in 4.
 REFINE_MARGIN = 10.0
-#: IPOPT options of every planner solve (the user's ``solver.ipopt`` override them). MUMPS's
-#: default pivot tolerance (1e-6) misjudges the inertia of this KKT system: on the refined
-#: paper case (467 points) IPOPT then needed 39 factorisations and 229 back-solves in 20
-#: iterations, with 1e-3 22 and 66 in 21, for a 4 % larger factor.
-#: MUMPS's QAMD ordering (6: approximate minimum degree that sets quasi-dense rows aside, here
-#: the final time's column, which every collocation row has) instead of the Solver's AMF (2)
-#: or plain AMD (0): on an idle machine the refined paper case spends 0.15 instead of 0.50 s
-#: CPU in MUMPS's symbolic analyses and 2.07 instead of 2.59 s in IPOPT's linear solves, the
-#: plan 4.6–4.9 s against 5.1–6.0 s (paired runs); the three next moves 4–15 % less; same
-#: meshes, iterations within ±2 and t_f to 7 digits. AMD was 5.65 s against AMF's 7.16 s.
-PLANNER_IPOPT = {"mumps_pivtol": 1e-3, "mumps_pivot_order": 6}
 #: IPOPT options of the refined meshes on top: bound multipliers from μ/slack instead of 1
 #: took 16 + 19 + 21 + 19 instead of 17 + 22 + 21 + 21 iterations on the paper case (t_f
 #: within 4e-9 relative). No least-squares estimate of the constraint multipliers: IPOPT
@@ -218,6 +208,7 @@ class Planner:
         self.objective = ObjectiveOptions() if objective is None else objective
         self.mesh_options = MeshOptions() if mesh is None else mesh
         self.solver_options = SolverOptions() if solver is None else solver
+        check_ordered(dict(self.solver_options.ipopt))  # the API's options too, before a build
         self.expand = expand
         self.rate_hz = float(rate_hz)
         self.singularity_bound = float(singularity_bound)
