@@ -98,15 +98,18 @@ def main(argv=None) -> int:
                         help="verify each plan between nodes and by re-simulation")
     parser.add_argument("--cross-check", action=argparse.BooleanOptionalAction, default=True,
                         help="cross-check each plan from a second cold start (batch default)")
+    parser.add_argument("--warm", action=argparse.BooleanOptionalAction, default=True,
+                        help="also the 1-worker run with warm starts (default on)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="flexmotion-bench-batch-") as root:
         root = Path(root)
         runs = [
             measure("1 worker cold", config(args, 1, "none"), root),
             measure("2 workers cold", config(args, 2, "none"), root),
-            measure("1 worker warm", config(args, 1, "nearest"), root),
         ]
-    cold, pair, warm = runs
+        if args.warm:
+            runs.append(measure("1 worker warm", config(args, 1, "nearest"), root))
+    cold, pair = runs[:2]
     print(f"\nbatch benchmark: job {args.job}, {args.grid} x {args.grid} goals within "
           f"±{args.span:g} mm of the start, mesh {args.mesh}"
           f"{' refined' if args.refine else ''}, verify {args.verify}, cross-check "
@@ -124,6 +127,9 @@ def main(argv=None) -> int:
     print(f"\nspeed-up 2 workers / 1 worker: {pair['rate'] / cold['rate']:.2f}x in wall time, "
           f"{pair['cpu_rate'] / cold['cpu_rate']:.2f}x in moves per CPU second (below 1: "
           "the workers' own start-up and model builds; wall speed-up needs an idle machine)")
+    if not args.warm:
+        return 0
+    warm = runs[2]
     print(f"warm / cold: throughput {warm['rate'] / cold['rate']:.2f}x, mean iterations "
           f"{warm['iterations']:.1f} vs {cold['iterations']:.1f}, mean solve time "
           f"{warm['solve_time']:.3f} vs {cold['solve_time']:.3f} s")
