@@ -22,8 +22,10 @@ TOL = 1e-10  # IPOPT tolerance of the solves compared here
 
 @pytest.fixture(autouse=True)
 def _own_cache(tmp_path, monkeypatch):
-    """A fresh disk cache and in-memory cache per test; counts the compiler launches."""
+    """A fresh disk cache and in-memory cache per test; counts the compiler launches. One
+    tier (the optimised tier has a test of its own, which sets it again)."""
     monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setattr(derivatives, "UPGRADE_FLAGS", None)
     monkeypatch.setattr(compiled, "_PROCESS_DIR", [])  # the fallback of the unwritable cache
     monkeypatch.setattr(compiled, "_DISTRUSTED", set())
     derivatives._COMPILED.clear()
@@ -203,6 +205,48 @@ def test_a_new_process_loads_the_cached_library_without_compiling(_own_cache, tm
     derivatives._COMPILED.clear()
     assert _evaluators(_transcribe(problem, ocp.Mesh.uniform(2, 3))) == {"External"}
     assert len(_own_cache) == 2 and _cache_files(cache) == [name]
+
+
+def test_a_process_that_finds_the_quick_library_compiles_the_optimised_tier(
+        _own_cache, tmp_path, monkeypatch):
+    # First process: the quick tier compiled, nothing more. Second: that library loaded from
+    # the cache at once; with the first mesh worth compiling the optimised tier compiled in
+    # the background and taken for the next mesh once ready. Third: the optimised tier
+    # loaded, no compiler. Every tier gives the virtual machine's numbers bit for bit, and
+    # the derivatives stay exact.
+    problem, cache = _problem(), tmp_path / "cache"
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)
+    monkeypatch.setattr(derivatives, "UPGRADE_FLAGS", ("-Og",))
+    first = _transcribe(problem, ocp.Mesh.uniform(3, 4))
+    assert len(_own_cache) == 1 and _library().upgrading is None
+    assert "-O0" in _own_cache[0] and len(_libraries(cache)) == 1
+    quick = _library().compiled
+    derivatives._COMPILED.clear()  # a new process; its first mesh is not worth compiling:
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 10**12)  # a short plan, no upgrade
+    small = _transcribe(problem, ocp.Mesh.uniform(2, 3))
+    library = _library()
+    assert _evaluators(small) == {"External"} and library.upgrading is None
+    assert len(_own_cache) == 1
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)  # then one that is: the upgrade
+    second = _transcribe(problem, ocp.Mesh.from_breakpoints([0.0, 0.3, 1.0], [6, 4]))
+    assert _evaluators(second) == {"External"} and library.upgrading is not None
+    assert len(_own_cache) == 2 and "-Og" in _own_cache[1]
+    optimised = library.upgrading.result()  # wait for it (a later mesh would not wait)
+    assert optimised and len(_libraries(cache)) == 2
+    third = _transcribe(problem, ocp.Mesh.uniform(4, 5))
+    assert library.compiled is optimised and library.upgrading is None
+    _assert_exact(third)
+    derivatives._COMPILED.clear()  # a process after it: the optimised tier, no compiler
+    fourth = _transcribe(problem, ocp.Mesh.uniform(2, 3))
+    assert len(_own_cache) == 2 and _library().upgrading is None
+    loaded = _library().compiled
+    _assert_exact(fourth)
+    for k, f in enumerate(_library().originals):
+        args = _probe(f)
+        want = np.asarray(ca.densify(f(*args)))
+        for tier in (quick, optimised, loaded):
+            assert np.array_equal(np.asarray(ca.densify(tier[k](*args))), want)
+    assert _evaluators(first) == {"External"}
 
 
 def test_the_cache_keeps_the_most_recently_used_libraries(_own_cache, tmp_path, monkeypatch):

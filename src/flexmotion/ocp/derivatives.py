@@ -28,6 +28,7 @@ __all__ = [
     "JIT_FLAGS",
     "JIT_MIN_WORK",
     "PerPoint",
+    "UPGRADE_FLAGS",
     "gather",
     "mapped",
     "per_point_derivatives",
@@ -50,6 +51,11 @@ PER_POINT_OPTIONS: dict = {}
 # (flexmotion.ocp.compiled, ``compile_derivatives``).
 COMPILE_DERIVATIVES = ("auto", "prefetch", "never")
 JIT_FLAGS = ("-O0",)
+#: The optimised tier (:class:`flexmotion.ocp.compiled.Library`), compiled in the background by
+#: the first process that finds the -O0 library cached: on the paper's robot -Og takes 3.05 s
+#: of gcc for jac/hess/rows (-O0 1.03 s, -O1 3.36 s) and evaluates them over 467 points in
+#: 4.2/6.6 ms against -O0's 7.3/13.7 (-O1 4.3/7.1). None: one tier.
+UPGRADE_FLAGS: tuple[str, ...] | None = ("-Og",)
 JIT_MIN_WORK = 1_000_000
 COMPILER = shutil.which("gcc") or shutil.which("cc")
 COMPILED_CACHE_SIZE = 16
@@ -147,7 +153,8 @@ def per_point_derivatives(phi_fun: ca.Function, n_points: int, mode: str = "auto
     if mode != "never":
         worth = n_points * entry["hess"].n_instructions() > JIT_MIN_WORK
         library = entry["library"].functions(
-            worth=worth, prefetch=mode == "prefetch", compiler=COMPILER, flags=JIT_FLAGS
+            worth=worth, prefetch=mode == "prefetch", compiler=COMPILER, flags=JIT_FLAGS,
+            upgrade=UPGRADE_FLAGS,
         )
     if library:
         jac_pt, hess_pt, rows_pt = library
