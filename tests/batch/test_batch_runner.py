@@ -126,6 +126,57 @@ def test_unreachable_singular_and_failing_moves_are_recorded_while_the_rest_solv
     assert (again.ran, again.skipped) == (0, 5)
 
 
+class Costed(Recording):
+    """A recording job with a cost: the move's goal x (m), larger first under LPT."""
+
+    def cost(self, move):
+        return move.goal[0]
+
+
+@pytest.mark.parametrize("workers, warm, longest_first", [
+    (2, "none", True), (1, "none", False), (2, "nearest", False)])
+def test_several_workers_take_the_costliest_moves_first(workers, warm, longest_first, tmp_path):
+    # With more than one worker and no warm starts the moves go out longest first (LPT), so
+    # the batch does not end on one long move; else in the order they were generated.
+    config = grid(3, 2, workers=workers, warm_start=warm, warm_start_radius=0.05)
+    job = Costed()
+    run_batch(config, tmp_path, job=job, executor=InProcess(), progress=None)
+    sent = [t.move for t in job.tasks]
+    generated = generate_moves(config.moves)
+    assert sorted(m.key for m in sent) == sorted(m.key for m in generated)  # every move once
+    if longest_first:
+        costs = [job.cost(m) for m in sent]
+        assert costs == sorted(costs, reverse=True) and costs[0] > costs[-1]
+        ties = [m.index for m in sent if m.goal[0] == sent[0].goal[0]]
+        assert ties == sorted(ties)  # equal costs keep their order
+    else:
+        assert [m.index for m in sent] == sorted(m.index for m in sent)
+
+
+def test_a_plan_jobs_cost_is_the_quintic_estimate_of_the_move():
+    # The cost the plan job orders by is the estimate job's t_f (the same quintic duration
+    # reached through quintic_guess), and it ranks the benchmark grid's cheap horizontal moves
+    # below its diagonal ones.
+    config = parse_batch_config({
+        "moves": {"kind": "grid", "units": "mm", "start": START,
+                  "x": [START[0] - 30, START[0] + 30], "y": [START[1] - 30, START[1] + 30],
+                  "nx": 3, "ny": 3},
+        "batch": {"job": "plan", "workers": 2},
+        "mesh": {"intervals": 6, "degree": 10, "refine": False},
+    })
+    plan_job, _ = build_job(config)
+    estimate = EstimateJob(plan_job.plan)
+    moves = [m for m in generate_moves(config.moves) if m.goal != m.start]
+    costs = {m.key: plan_job.cost(m) for m in moves}
+    for m in moves:
+        t_f = estimate(Task(move=m, time_limit=60, hard_timeout=60)).t_f
+        assert costs[m.key] == pytest.approx(t_f, rel=1e-12)
+    horizontal = [costs[m.key] for m in moves if abs(m.goal[1] - m.start[1]) < 1e-9]
+    diagonal = [costs[m.key] for m in moves if abs(m.goal[0] - m.start[0]) > 1e-3
+                and abs(m.goal[1] - m.start[1]) > 1e-3]
+    assert len(horizontal) == 2 and len(diagonal) == 4 and max(horizontal) < min(diagonal)
+
+
 def test_warm_starts_come_from_the_nearest_solved_move(tmp_path):
     config = grid(4, 3, warm_start="nearest", warm_start_radius=0.05)
     job = Recording()

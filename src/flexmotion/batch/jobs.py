@@ -172,6 +172,25 @@ class PlanJob(_RobotJob):
 
         return planjob.solve(self, task)
 
+    def cost(self, move) -> float:
+        """How long planning ``move`` will take, relatively: its quintic duration (s).
+
+        Longer moves need more mesh points: on the paper's robot quintic durations of 55–58 ms
+        (the horizontal moves of the benchmark grid) planned in 4–5 s of CPU, those of
+        140–158 ms in 8–13 s. ~6 ms per move. inf where the estimate fails (that move first:
+        its cost is unknown).
+        """
+        from flexmotion.errors import FlexmotionError
+        from flexmotion.planning.config import Move
+        from flexmotion.planning.guess import quintic_duration
+
+        robot, rigid, limits = self.models()
+        try:
+            return quintic_duration(robot, rigid, Move(start=move.start, goal=move.goal),
+                                    limits)[0]
+        except (FlexmotionError, ValueError, ArithmeticError):
+            return float("inf")
+
 
 def build_job(config: BatchConfig):
     """(job, check) for ``config.run.job``; ``check`` is the robot's ``check_pose``.

@@ -256,6 +256,11 @@ def run_batch(
                 store.record(move, result)
                 bar.update(result.status)
         prechecked = len(todo) - len(runnable)
+        if run.worker_count > 1 and run.warm_start == "none" and hasattr(job, "cost"):
+            # Longest first (Graham's LPT rule, SIAM J. Appl. Math. 17, 1969: within 4/3 of
+            # the best finish): a batch should not end on one long move while the other
+            # workers idle. Warm starts keep the given order (they follow solved neighbours).
+            runnable.sort(key=job.cost, reverse=True)
         warm = _WarmStarts(out, run.warm_start_radius)
         if run.warm_start == "nearest":
             for status in HAS_TRAJECTORY:
