@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import gc
 import os
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -247,6 +248,48 @@ def test_a_process_that_finds_the_quick_library_compiles_the_optimised_tier(
         for tier in (quick, optimised, loaded):
             assert np.array_equal(np.asarray(ca.densify(tier[k](*args))), want)
     assert _evaluators(first) == {"External"}
+
+
+_SHORT_PROCESS = """
+import os, signal, sys
+sys.path.insert(0, {tests!r})
+import test_compiled_derivatives as T
+from flexmotion import errors, ocp
+from flexmotion.ocp import derivatives
+derivatives.JIT_MIN_WORK = 0
+derivatives.UPGRADE_FLAGS = ("-Og",)
+if {interrupted!r}:
+    errors.catch_interrupts()
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+    except KeyboardInterrupt:
+        pass
+T._transcribe(T._problem(), ocp.Mesh.uniform(3, 4))
+(entry,) = derivatives._COMPILED.values()
+assert entry["library"].upgrading is not None  # started, and the process ends at once
+"""
+
+
+@pytest.mark.parametrize("interrupted", [False, True], ids=["exit", "ctrl-c"])
+def test_a_short_process_finishes_the_optimised_tier_at_exit(interrupted, _own_cache,
+                                                             tmp_path, monkeypatch):
+    # A process that starts the optimised tier and ends before gcc waits for it at exit, so
+    # the tier lands once instead of being killed in every short process; after a Ctrl-C it
+    # does not wait (the compile is killed, nothing half-written is left).
+    import subprocess
+    import sys
+
+    cache = tmp_path / "cache"
+    monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)
+    _transcribe(_problem(), ocp.Mesh.uniform(3, 4))  # the quick tier, in this process
+    assert len(_libraries(cache)) == 1
+    script = _SHORT_PROCESS.format(tests=str(Path(__file__).parent), interrupted=interrupted)
+    env = {**os.environ, compiled.CACHE_ENV: str(cache), "OPENBLAS_NUM_THREADS": "1"}
+    run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert len(_libraries(cache)) == (1 if interrupted else 2)
+    assert [p for p in _cache_files(cache) if p.startswith(".")] == []  # no temporaries
 
 
 def test_the_cache_keeps_the_most_recently_used_libraries(_own_cache, tmp_path, monkeypatch):

@@ -105,6 +105,9 @@ CHECK_RTOL = 1e-10  # Loaded library against the Functions at one point (same op
 MAX_LIBRARIES = 256
 
 _PROCESS_DIR: list[Path] = []  # this process's fallback directory, made on first use
+#: Seconds an exiting process waits for a running optimised-tier compile (Library) before it
+#: kills it: -Og of the paper's robot takes ~3 s, once per machine.
+UPGRADE_EXIT_WAIT = 15.0
 _PENDING: set[BackgroundCompile] = set()  # started, not collected: finished or killed at exit
 _WARNED: set[str] = set()
 _SECRETS: dict[str, bytes] = {}  # cache directory -> its seal secret, read once
@@ -427,6 +430,7 @@ class BackgroundCompile:
         self.elapsed = 0.0
         self._started = time.perf_counter()
         self._owner = os.getpid()
+        self.finish_at_exit = False  # wait for the compiler at exit (_abandon)
         if key:
             self._result = load_cached(self._functions, key)
             if self._result is not None:
@@ -560,9 +564,20 @@ class BackgroundCompile:
         return self._result
 
     def _abandon(self) -> None:
-        """At exit: keep a finished library for the next process, else stop the compiler."""
+        """At exit: keep a finished library for the next process, else stop the compiler —
+        after waiting up to :data:`UPGRADE_EXIT_WAIT` s for an optimised tier's compile
+        (``finish_at_exit``), unless the process was interrupted: killed, it would start
+        again in every short process and never land."""
         if os.getpid() != self._owner:
             return
+        if self._process is not None and self._process.poll() is None and self.finish_at_exit:
+            from flexmotion.errors import interrupted
+
+            if not interrupted():
+                try:
+                    self._process.wait(timeout=UPGRADE_EXIT_WAIT)
+                except subprocess.TimeoutExpired:
+                    pass
         if self._process is not None and self._process.poll() is None:
             self._process.kill()
             self._process.wait()
@@ -623,10 +638,11 @@ class Library:
     Functions when they are wanted and can be had, else None (use the originals).
 
     Two tiers, as a JIT has them: the first compile on a machine uses the quick ``flags``; a
-    later process that finds that library cached, once it builds a mesh worth compiling (a
-    long plan: a short one would be gone before gcc), also compiles the ``upgrade`` flags in
-    the background (the same C, the same numbers, faster code), takes them for the meshes
-    it builds once they are ready, and leaves them for the processes after it.
+    later process that finds that library cached, once it builds a mesh worth compiling,
+    also compiles the ``upgrade`` flags in the background (the same C, the same numbers,
+    faster code), takes them for the meshes it builds once they are ready, and leaves them
+    for the processes after it — waiting for them at its exit if need be (up to
+    ``UPGRADE_EXIT_WAIT``; not after a Ctrl-C), so the compile lands once.
     """
 
     def __init__(self, functions: Sequence[ca.Function]):
@@ -688,4 +704,5 @@ class Library:
             self.upgrading = start_compile(
                 self.originals, compiler=compiler, flags=upgrade, key=self._upgrade_key
             )
+            self.upgrading.finish_at_exit = True
         return self.compiled or None
