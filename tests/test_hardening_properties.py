@@ -128,6 +128,9 @@ def test_batch_config_mutations(data):
     _accepts_or_flexmotion_error(parse_batch_config, data, base=ROOT / "examples")
 
 
+# A mutated value in other units is accepted from Python with a unit-slip warning (the CLI
+# refuses it): expected here, not a test's stray warning.
+@pytest.mark.filterwarnings(r"ignore:(Limits|RobotParameters)\.:UserWarning")
 @FAST
 @given(mutated(ROBOT))
 def test_robot_parameter_mutations(data):
