@@ -68,29 +68,53 @@ def gather(w: ca.MX, idx: np.ndarray) -> ca.MX:
     return ca.reshape(w[flat], idx.shape[0], idx.shape[1])
 
 
+class _Scatter(NamedTuple):
+    """Where one source's nonzeros go among the global entries (:func:`_scatter`)."""
+
+    #: Per global entry, the source nonzero it takes; the source's size where none (a zero
+    #: appended to the source).
+    first: list
+    #: The further source nonzeros of entries that sum several (the final time's Hessian
+    #: entries, summed over the points): entries × source, or None.
+    extra: ca.DM | None
+
+
 def _scatter(n_rows: int, n_cols: int, rows, cols, sources: list[tuple]):
-    """Union sparsity of entries (rows, cols) and one matrix per source mapping into it.
+    """Union sparsity of entries (rows, cols) and how each source fills it.
 
     ``sources`` is a list of (entry_slice, n_source_nonzeros, source_positions) where each
     global entry in ``entry_slice`` receives the source nonzero at ``source_positions``.
-    Returns the CasADi Sparsity and, per source, a DM P with global_nz = P @ source_nz.
+    Returns the CasADi Sparsity and, per source, a :class:`_Scatter` (:func:`_apply`): a
+    gather of the source's nonzeros, and a sparse product only for the entries that sum
+    several (building the whole scatter as a sparse matrix cost ~50 ms per build at 467
+    points, in CasADi's list conversions and its product's sparsity).
     """
     rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
     keys = cols * n_rows + rows  # column-major order
     unique, inverse = np.unique(keys, return_inverse=True)
     colind = np.searchsorted(unique // n_rows, np.arange(n_cols + 1), side="left")
     sparsity = ca.Sparsity(n_rows, n_cols, colind.tolist(), (unique % n_rows).tolist())
-    mats = []
+    scatters = []
     for entries, n_src, positions in sources:
-        # each source nonzero goes to one global entry: one 1 per used column of P
-        target = np.full(n_src, -1, dtype=np.int64)
-        target[np.asarray(positions, dtype=np.int64)] = inverse[entries]
-        used = target >= 0
-        p_colind = np.concatenate([[0], np.cumsum(used)])
-        pattern = ca.Sparsity(int(unique.size), int(n_src), p_colind.tolist(),
-                              target[used].tolist())
-        mats.append(ca.DM(pattern, 1.0))
-    return sparsity, mats
+        entry = inverse[entries]
+        positions = np.asarray(positions, dtype=np.int64)
+        first = np.full(unique.size, n_src, dtype=np.int64)
+        taken, at = np.unique(entry, return_index=True)
+        first[taken] = positions[at]
+        rest = np.ones(entry.size, dtype=bool)
+        rest[at] = False
+        extra = None
+        if rest.any():
+            extra = ca.DM(ca.Sparsity.triplet(int(unique.size), int(n_src), entry[rest].tolist(),
+                                              positions[rest].tolist()), 1.0)
+        scatters.append(_Scatter(first.tolist(), extra))
+    return sparsity, scatters
+
+
+def _apply(scatter: _Scatter, nz: ca.MX) -> ca.MX:
+    """The global nonzeros a source's nonzeros ``nz`` (a column) fill (:func:`_scatter`)."""
+    taken = ca.vec(ca.vertcat(nz, ca.MX.zeros(1, 1))[scatter.first])
+    return taken if scatter.extra is None else taken + ca.mtimes(scatter.extra, nz)
 
 
 def _nz(m: ca.MX) -> ca.MX:
@@ -221,7 +245,7 @@ def structured_derivatives(
             (slice(n1 + n2, None), br.size, b_pos[~b_is_obj]),
         ],
     )
-    d_nz = p_d @ ca.DM(d_vals)
+    d_nz = _apply(p_d, ca.MX(ca.DM(d_vals)))
     grad_sp, (q_pt, q_b) = _scatter(
         n_w,
         1,
@@ -260,14 +284,14 @@ def structured_derivatives(
     wb = w[bidx.tolist()]
     jm = mapped(jac_pt, n_pts, threads)(Z, kconst)
     jb = jac_b(wb)
-    jac_nz = p_pt @ _nz(jm) + d_nz + (p_b @ _nz(jb) if br.size else 0)
+    jac_nz = _apply(p_pt, _nz(jm)) + d_nz + (_apply(p_b, _nz(jb)) if br.size else 0)
     gm = mapped(grad_pt, n_pts, threads)(Z, kconst)
-    grad_nz = q_pt @ _nz(gm) + (q_b @ _nz(jb) if br.size else 0)
+    grad_nz = _apply(q_pt, _nz(gm)) + (_apply(q_b, _nz(jb)) if br.size else 0)
     lam_f_mx, lam_g_mx = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
     lam_pts = ca.reshape(lam_g_mx[: n_phi * n_pts], n_phi, n_pts)
     hm = mapped(hess_pt, n_pts, threads)(Z, kconst, lam_pts, ca.repmat(lam_f_mx, 1, n_pts))
     hb = hess_b(wb, lam_g_mx[n_phi * n_pts : n_phi * n_pts + nb], lam_f_mx)
-    hess_nz = r_pt @ _nz(hm) + (r_b @ _nz(hb) if hbr.size else 0)
+    hess_nz = _apply(r_pt, _nz(hm)) + (_apply(r_b, _nz(hb)) if hbr.size else 0)
     # CasADi's signatures of grad_f and jac_g carry f and g beside the derivative, but its
     # IPOPT interface takes f and g from nlp_f and nlp_g only (the same iterates to the last
     # digit with garbage in these outputs, measured on the paper's case): zeros of their
