@@ -10,10 +10,16 @@ Subprocesses (the CLI tests) inherit the variable.
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 
-from flexmotion.ocp.compiled import CACHE_ENV
+# One BLAS thread, as `make test` sets, also for a bare `pytest`: with OpenBLAS's threads
+# MUMPS sums in another order, and iterate-sensitive checks (the fishing refinement's NLP
+# count) move. Before NumPy and CasADi load their OpenBLAS.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import shutil  # noqa: E402
+import tempfile  # noqa: E402
+
+from flexmotion.ocp.compiled import CACHE_ENV  # noqa: E402
 
 _created: list[str] = []
 
