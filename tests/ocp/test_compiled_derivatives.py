@@ -15,6 +15,7 @@ import pytest
 from flexmotion import ocp
 from flexmotion.errors import ConfigError
 from flexmotion.ocp import compiled, derivatives
+from flexmotion.ocp.library import Library
 from flexmotion.ocp.solve import Guess, initial_guess
 from flexmotion.ocp.transcription import transcribe
 
@@ -142,7 +143,7 @@ def test_compiled_and_interpreted_per_point_functions_solve_alike(monkeypatch):
 
 
 # -- the disk cache and the background compile --------------------------------------------------
-def _library() -> compiled.Library:
+def _library() -> Library:
     (entry,) = derivatives._COMPILED.values()
     return entry["library"]
 

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from flexmotion.ocp import compiled
+from flexmotion.ocp.library import Library
 
 __all__ = [
     "COMPILE_DERIVATIVES",
@@ -51,7 +51,7 @@ PER_POINT_OPTIONS: dict = {}
 # (flexmotion.ocp.compiled, ``compile_derivatives``).
 COMPILE_DERIVATIVES = ("auto", "prefetch", "never")
 JIT_FLAGS = ("-O0",)
-#: The optimised tier (:class:`flexmotion.ocp.compiled.Library`), compiled in the background by
+#: The optimised tier (:class:`flexmotion.ocp.library.Library`), compiled in the background by
 #: the first process that finds the -O0 library cached: on the paper's robot -Og takes 3.05 s
 #: of gcc for jac/hess/rows (-O0 1.03 s, -O1 3.36 s) and evaluates them over 467 points in
 #: 4.2/6.6 ms against -O0's 7.3/13.7 (-O1 4.3/7.1). None: one tier.
@@ -138,7 +138,7 @@ class PerPoint(NamedTuple):
     jac: ca.Function
     grad: ca.Function
     hess: ca.Function
-    #: The compiled copy of the constraint rows Φ (the same numbers as the SX function at a
+    #: The compiled copy of the constraint rows Φ (the same numbers as the SX function in
     #: half the time), or None when the derivatives run in the virtual machine.
     rows: ca.Function | None
 
@@ -168,7 +168,7 @@ def per_point_derivatives(phi_fun: ca.Function, n_points: int, mode: str = "auto
             "hess": ca.Function("hess_pt", [z, kst, lam_pt, lam_f], [hess], PER_POINT_OPTIONS),
             "rows": ca.Function("rows_pt", [z, kst], [phi], PER_POINT_OPTIONS),
         }
-        entry["library"] = compiled.Library((entry["jac"], entry["hess"], entry["rows"]))
+        entry["library"] = Library((entry["jac"], entry["hess"], entry["rows"]))
         _COMPILED[key] = entry
         while len(_COMPILED) > COMPILED_CACHE_SIZE:
             _COMPILED.popitem(last=False)

@@ -109,10 +109,10 @@ class Compiled:
     """
 
     def __init__(self, *functions: ca.Function, after: int) -> None:
-        from flexmotion.ocp import compiled as library
+        from flexmotion.ocp.library import Library
 
         self.dense = tuple(densified(f) for f in functions)
-        self._library = library.Library(self.dense)
+        self._library = Library(self.dense)
         self._after = after
         self._asked = 0
 
