@@ -245,7 +245,7 @@ def structured_derivatives(
             (slice(n1 + n2, None), br.size, b_pos[~b_is_obj]),
         ],
     )
-    d_nz = _apply(p_d, ca.MX(ca.DM(d_vals)))
+    d_nz = ca.evalf(_apply(p_d, ca.MX(ca.DM(d_vals))))  # constant: once, at the build
     grad_sp, (q_pt, q_b) = _scatter(
         n_w,
         1,
