@@ -75,16 +75,17 @@ class Library:
                 self.compiled = best or load_cached(self.originals, self._key)
                 self._upgradable = best is None and self.compiled is not None \
                     and self._upgrade_key is not None
-            if self.compiled is None and (worth or (pending is not None and pending.done())):
-                if pending is None:
-                    pending = start_compile(
+            if self.compiled is None:
+                if worth or (pending is not None and pending.done()):
+                    if pending is None:
+                        pending = start_compile(
+                            self.originals, compiler=compiler, flags=flags, key=self._key
+                        )
+                    self.compiled, self.pending = pending.result() or (), None
+                elif pending is None and prefetch:
+                    self.pending = start_compile(
                         self.originals, compiler=compiler, flags=flags, key=self._key
                     )
-                self.compiled, self.pending = pending.result() or (), None
-            elif self.compiled is None and pending is None and prefetch:
-                self.pending = start_compile(
-                    self.originals, compiler=compiler, flags=flags, key=self._key
-                )
         if worth and self._upgradable:  # a mesh worth compiling: the plan is a long one
             self._upgradable = False
             self.upgrading = start_compile(

@@ -208,13 +208,16 @@ def check_ordered(options: Mapping[str, Any], where: str = "solver.ipopt") -> No
     """Raise a one-line ConfigError where ``options`` on top of :data:`PLANNER_IPOPT` (as IPOPT
     gets them) break an :data:`ORDERED` pair; an option neither sets has IPOPT's default."""
     for (low, low_default), (high, high_default) in ORDERED:
-        def value(key, default):
-            if key in options:
-                return options[key], f"`{where}.{key}` = {options[key]!r}"
-            if key in PLANNER_IPOPT:
-                return PLANNER_IPOPT[key], f"{key} = {PLANNER_IPOPT[key]!r} (the planner's)"
-            return default, f"{key} = {default!r} (IPOPT's default)"
-
-        (a, said_a), (b, said_b) = value(low, low_default), value(high, high_default)
+        (a, said_a) = _as_given(options, low, low_default, where)
+        (b, said_b) = _as_given(options, high, high_default, where)
         if a > b:
             raise ConfigError(f"{said_a} must not exceed {said_b}: IPOPT needs {low} ≤ {high}")
+
+
+def _as_given(options: Mapping[str, Any], key: str, default, where: str) -> tuple[Any, str]:
+    """The value IPOPT gets for ``key`` and where it comes from, in words."""
+    if key in options:
+        return options[key], f"`{where}.{key}` = {options[key]!r}"
+    if key in PLANNER_IPOPT:
+        return PLANNER_IPOPT[key], f"{key} = {PLANNER_IPOPT[key]!r} (the planner's)"
+    return default, f"{key} = {default!r} (IPOPT's default)"
