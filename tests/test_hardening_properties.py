@@ -102,14 +102,24 @@ def mutated(draw, base):
     return data
 
 
-def _accepts_or_flexmotion_error(function, *args, **kwargs):
+def _accepts_or_flexmotion_error(function, *args, returns, **kwargs):
+    """Call ``function``: a rejection is a FlexmotionError with a message; what is accepted
+    comes back as the documented ``returns`` (a type name, or a tuple of them for a tuple),
+    never None or a half-built value."""
     try:
-        function(*args, **kwargs)
+        result = function(*args, **kwargs)
     except FlexmotionError as exc:
         assert str(exc).strip(), "an error without a message"
         event(f"rejected: {type(exc).__name__}")
     else:
+        got = (tuple(type(part).__name__ for part in result) if isinstance(returns, tuple)
+               else type(result).__name__)
+        assert got == returns, (returns, result)
         event("accepted")
+
+
+#: What the robot-parameter loaders return when they accept their input.
+PARAMETERS = ("RobotParameters", "Limits")
 
 
 FAST = settings(max_examples=PARSE_EXAMPLES, deadline=PARSE_DEADLINE_MS,
@@ -119,13 +129,15 @@ FAST = settings(max_examples=PARSE_EXAMPLES, deadline=PARSE_DEADLINE_MS,
 @FAST
 @given(mutated(PLAN))
 def test_plan_config_mutations(data):
-    _accepts_or_flexmotion_error(parse_config, data, base=ROOT / "examples")
+    _accepts_or_flexmotion_error(parse_config, data, base=ROOT / "examples",
+                                 returns="PlanConfig")
 
 
 @FAST
 @given(mutated(BATCH))
 def test_batch_config_mutations(data):
-    _accepts_or_flexmotion_error(parse_batch_config, data, base=ROOT / "examples")
+    _accepts_or_flexmotion_error(parse_batch_config, data, base=ROOT / "examples",
+                                 returns="BatchConfig")
 
 
 # A mutated value in other units is accepted from Python with a unit-slip warning (the CLI
@@ -134,7 +146,7 @@ def test_batch_config_mutations(data):
 @FAST
 @given(mutated(ROBOT))
 def test_robot_parameter_mutations(data):
-    _accepts_or_flexmotion_error(parameters_from_dict, data, source="fuzz")
+    _accepts_or_flexmotion_error(parameters_from_dict, data, source="fuzz", returns=PARAMETERS)
 
 
 @FAST
@@ -143,8 +155,9 @@ def test_robot_parameter_mutations(data):
 def test_random_text_files(tmp_path_factory, text):
     path = tmp_path_factory.mktemp("fuzz") / "fuzz.toml"
     path.write_text(text, encoding="utf-8", errors="surrogateescape")
-    for loader in (load_config, load_batch_config, load_parameters):
-        _accepts_or_flexmotion_error(loader, path)
+    for loader, returns in ((load_config, "PlanConfig"), (load_batch_config, "BatchConfig"),
+                            (load_parameters, PARAMETERS)):
+        _accepts_or_flexmotion_error(loader, path, returns=returns)
 
 
 @pytest.mark.filterwarnings("ignore")
@@ -258,7 +271,7 @@ API = _api_constructors()
 @settings(max_examples=PARSE_EXAMPLES, deadline=PARSE_DEADLINE_MS)
 @given(st.sampled_from(sorted(API)), st.one_of(values, st.none(), st.tuples(scalars, scalars)))
 def test_python_api_constructors(name, value):
-    _accepts_or_flexmotion_error(API[name], value)
+    _accepts_or_flexmotion_error(API[name], value, returns=name.split(".")[0])
 
 
 range_parts = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),

@@ -17,6 +17,8 @@ def test_readme_has_snippets():
 
 @pytest.mark.parametrize("index", range(len(SNIPPETS)))
 def test_readme_snippet_runs(index, tmp_path, monkeypatch):
+    # Each snippet checks what it shows: its own asserts, against the numbers the README states.
+    assert re.search(r"^assert ", SNIPPETS[index], flags=re.M), "a snippet that checks nothing"
     monkeypatch.chdir(tmp_path)
     namespace: dict = {"__name__": "__readme__"}
     exec(compile(SNIPPETS[index], f"README.md[python #{index}]", "exec"), namespace)
