@@ -8,9 +8,11 @@ table's last column gives each NLP's rows and those its screen kept), ``--fresh-
 empty compiled-derivative cache (the first run on a machine), ``--implicit`` the implicit-dynamics
 formulation for comparison, ``--moves`` the next-move times on moves across the workspace,
 ``--plan`` the stages of ``flexmotion plan examples/paper_case.toml``: planning with its
-cross-check, Figure 4, the comparison with the baselines, its figures, the GIF).
-Prints tables; wall and CPU (process and children) time are both given because the machine
-is shared: CPU time is the cost, wall time what a user waits.
+cross-check, Figure 4, the comparison with the baselines, its figures, the GIF). The process
+keeps freed memory as the ``flexmotion`` command's does (:mod:`flexmotion.allocator`);
+``--default-allocator`` leaves glibc's default. Prints tables; wall and CPU (process and
+children) time are both given because the machine is shared: CPU time is the cost, wall time
+what a user waits.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from flexmotion.allocator import keep_freed_memory  # noqa: E402
 from flexmotion.planning import MeshOptions, Move, Planner  # noqa: E402
 from flexmotion.planning import planner as planner_module  # noqa: E402
 from flexmotion.robots import reference_parameters  # noqa: E402
@@ -259,12 +262,17 @@ def main(argv=None) -> int:
                         "(the planner before path-row screening), first")
     parser.add_argument("--fresh-cache", action="store_true",
                         help="an empty compiled-derivative cache (FLEXMOTION_CACHE_DIR)")
+    parser.add_argument("--default-allocator", action="store_true",
+                        help="glibc's default allocator policy instead of the one the "
+                        "flexmotion command sets for itself (flexmotion.allocator)")
     args = parser.parse_args(argv)
     if args.fresh_cache:
         os.environ["FLEXMOTION_CACHE_DIR"] = tempfile.mkdtemp(prefix="flexmotion-cache-")
+    kept = False if args.default_allocator else keep_freed_memory()
     print(f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}, "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; compiled "
-          f"derivatives cache {'empty (fresh)' if args.fresh_cache else 'as found'}")
+          f"derivatives cache {'empty (fresh)' if args.fresh_cache else 'as found'}; "
+          f"allocator: {'freed memory kept, as the command' if kept else 'default'}")
     if args.plan:
         print(plan_stages().table())
         return 0

@@ -42,6 +42,9 @@ def _interrupted_at_start(signum, frame) -> None:  # pragma: no cover - timing
 _AS_COMMAND = os.path.basename(sys.argv[0]) in ("flexmotion", "cli.py", "-m")
 if _AS_COMMAND:
     signal.signal(signal.SIGINT, _interrupted_at_start)
+    from flexmotion.allocator import keep_freed_memory
+
+    keep_freed_memory()  # the command's own process: reuse freed memory (flexmotion.allocator)
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402

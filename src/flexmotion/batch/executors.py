@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Protocol
 
+from flexmotion.allocator import keep_freed_memory
 from flexmotion.batch.results import Job, MoveResult, Task, execute
 from flexmotion.errors import ConfigError
 
@@ -63,6 +64,7 @@ def _worker_main(conn: Connection, job: Job) -> None:
     # Ctrl-C goes to the whole process group; the parent decides what happens, the worker
     # must not die with a traceback in the middle of a result.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    keep_freed_memory()  # a process of ours: reuse freed memory (flexmotion.allocator)
     while True:
         try:
             task = conn.recv()
