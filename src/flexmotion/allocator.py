@@ -3,9 +3,8 @@
 MUMPS allocates the workspace of every KKT factorisation afresh (tens of MB on the refined
 meshes, more on long moves) and frees it after. glibc serves a block above its mmap threshold
 (at most 32 MiB) with ``mmap`` and unmaps it at ``free``, so every factorisation faults in
-fresh pages that the kernel must zero first. On the 2-core machine of docs/benchmarks.md
-("The allocator") that cost one batch worker 8 % of its time and two workers side by side
-17–27 % more CPU per move than one alone: the page faults and zeroing of the two compete.
+fresh pages that the kernel must zero first: on the long refined moves of docs/benchmarks.md
+("The allocator") 81 % of the page faults and three quarters of the system time.
 
 :func:`keep_freed_memory` tells glibc to serve large blocks from the heap too and to keep
 freed memory for the next allocation (``mallopt``: ``M_MMAP_MAX = 0``, ``M_TRIM_THRESHOLD``
