@@ -125,8 +125,9 @@ def main(argv=None) -> int:
               f"{r['iterations']:.1f} | "
               f"{r['solve_time']:.3f} | {r['warm']} | {r['adopted']} |")
     print(f"\nspeed-up 2 workers / 1 worker: {pair['rate'] / cold['rate']:.2f}x in wall time, "
-          f"{pair['cpu_rate'] / cold['cpu_rate']:.2f}x in moves per CPU second (below 1: "
-          "the workers' own start-up and model builds; wall speed-up needs an idle machine)")
+          f"{pair['cpu_rate'] / cold['cpu_rate']:.2f}x in moves per CPU second (below 1: two "
+          "workers took more CPU per move than one - their own start-up and model builds, and "
+          "on a shared host the two cores' contention, which varies from hour to hour)")
     if not args.warm:
         return 0
     warm = runs[2]
