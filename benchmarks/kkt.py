@@ -23,7 +23,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import math  # noqa: E402
 import re  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -34,12 +33,13 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from flexmotion.planning import MeshOptions, Move, Planner  # noqa: E402
+# benchmarks/ is a folder of the repository, not a package on the path of a script
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.planner import PAPER_MOVE, _built  # noqa: E402
+from flexmotion.planning import MeshOptions, Planner  # noqa: E402
 from flexmotion.planning.config import SolverOptions  # noqa: E402
 from flexmotion.robots import reference_parameters  # noqa: E402
-
-Y0 = 0.1875 / math.sqrt(3)
-PAPER_MOVE = Move(start=(0.1875, Y0, 0.0), goal=(0.2175, Y0, 0.0))
 
 #: The IPOPT settings compared (added to the planner's own options).
 SETTINGS = {
@@ -101,8 +101,7 @@ def parse_mumps_report(text: str) -> list[Analysis]:
 def _sizes(planner: Planner, result) -> dict:
     """The final NLP's free variables, constraints and inequality rows (IPOPT's KKT order
     is their sum: one slack per inequality row; fixed variables are removed)."""
-    solver = next(s for key, s in planner.pool._solvers.items()
-                  if key[1] == result.solution.mesh)
+    solver = _built(planner, result.solution.mesh)
     problem = planner.problem_builder.problem(PAPER_MOVE, duration=result.t_f)
     lbx, ubx, lbg, ubg = solver.transcription.bounds(problem)
     rows = np.arange(lbg.size) if solver.screen is None else np.flatnonzero(solver.screen.keep)
