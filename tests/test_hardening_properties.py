@@ -102,20 +102,28 @@ def mutated(draw, base):
     return data
 
 
-def _accepts_or_flexmotion_error(function, *args, returns, **kwargs):
-    """Call ``function``: a rejection is a FlexmotionError with a message; what is accepted
-    comes back as the documented ``returns`` (a type name, or a tuple of them for a tuple),
-    never None or a half-built value."""
+def _outcome(function, *args, **kwargs):
+    """What ``function`` gives for an untrusted input: its value, or the FlexmotionError it
+    raised; any other exception propagates and fails the test."""
     try:
         result = function(*args, **kwargs)
     except FlexmotionError as exc:
-        assert str(exc).strip(), "an error without a message"
         event(f"rejected: {type(exc).__name__}")
-    else:
-        got = (tuple(type(part).__name__ for part in result) if isinstance(returns, tuple)
-               else type(result).__name__)
-        assert got == returns, (returns, result)
-        event("accepted")
+        return exc
+    event("accepted")
+    return result
+
+
+def _refused_in_words(outcome) -> bool:
+    """A rejection as the contract has it: a FlexmotionError with a message."""
+    return isinstance(outcome, FlexmotionError) and bool(str(outcome).strip())
+
+
+def _kind(outcome):
+    """The type name of an accepted value, or of each part of a tuple of them."""
+    if isinstance(outcome, tuple):
+        return tuple(type(part).__name__ for part in outcome)
+    return type(outcome).__name__
 
 
 #: What the robot-parameter loaders return when they accept their input.
@@ -129,15 +137,15 @@ FAST = settings(max_examples=PARSE_EXAMPLES, deadline=PARSE_DEADLINE_MS,
 @FAST
 @given(mutated(PLAN))
 def test_plan_config_mutations(data):
-    _accepts_or_flexmotion_error(parse_config, data, base=ROOT / "examples",
-                                 returns="PlanConfig")
+    outcome = _outcome(parse_config, data, base=ROOT / "examples")
+    assert _refused_in_words(outcome) or _kind(outcome) == "PlanConfig", outcome
 
 
 @FAST
 @given(mutated(BATCH))
 def test_batch_config_mutations(data):
-    _accepts_or_flexmotion_error(parse_batch_config, data, base=ROOT / "examples",
-                                 returns="BatchConfig")
+    outcome = _outcome(parse_batch_config, data, base=ROOT / "examples")
+    assert _refused_in_words(outcome) or _kind(outcome) == "BatchConfig", outcome
 
 
 # A mutated value in other units is accepted from Python with a unit-slip warning (the CLI
@@ -146,7 +154,8 @@ def test_batch_config_mutations(data):
 @FAST
 @given(mutated(ROBOT))
 def test_robot_parameter_mutations(data):
-    _accepts_or_flexmotion_error(parameters_from_dict, data, source="fuzz", returns=PARAMETERS)
+    outcome = _outcome(parameters_from_dict, data, source="fuzz")
+    assert _refused_in_words(outcome) or _kind(outcome) == PARAMETERS, outcome
 
 
 @FAST
@@ -157,7 +166,8 @@ def test_random_text_files(tmp_path_factory, text):
     path.write_text(text, encoding="utf-8", errors="surrogateescape")
     for loader, returns in ((load_config, "PlanConfig"), (load_batch_config, "BatchConfig"),
                             (load_parameters, PARAMETERS)):
-        _accepts_or_flexmotion_error(loader, path, returns=returns)
+        outcome = _outcome(loader, path)
+        assert _refused_in_words(outcome) or _kind(outcome) == returns, (loader, outcome)
 
 
 @pytest.mark.filterwarnings("ignore")
@@ -271,7 +281,8 @@ API = _api_constructors()
 @settings(max_examples=PARSE_EXAMPLES, deadline=PARSE_DEADLINE_MS)
 @given(st.sampled_from(sorted(API)), st.one_of(values, st.none(), st.tuples(scalars, scalars)))
 def test_python_api_constructors(name, value):
-    _accepts_or_flexmotion_error(API[name], value, returns=name.split(".")[0])
+    outcome = _outcome(API[name], value)
+    assert _refused_in_words(outcome) or _kind(outcome) == name.split(".")[0], outcome
 
 
 range_parts = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
