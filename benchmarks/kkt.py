@@ -21,7 +21,8 @@ library. ``--floor`` times IPOPT's own parts (its timing statistics: the whole a
 KKT solves, the function evaluations) on the fixed and the refined paper case and on the next
 refined move, beside the speed targets.
 
-Each setting is planned in a fresh process with the compiled-derivative cache as found; the
+Each setting is planned in a fresh process (keeping freed memory, as the ``flexmotion``
+command does) with the compiled-derivative cache as found; the
 build + solve time is that process's CPU time beside its wall time. MUMPS's elapsed times
 are wall times measured by MUMPS; IPOPT's timing statistics are CPU times (user + system).
 """
@@ -49,6 +50,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.planner import OTHER_MOVES, PAPER_MOVE, _built  # noqa: E402
+from flexmotion.allocator import keep_freed_memory  # noqa: E402
 from flexmotion.planning import MeshOptions, Planner  # noqa: E402
 from flexmotion.planning.config import SolverOptions  # noqa: E402
 from flexmotion.robots import reference_parameters  # noqa: E402
@@ -165,7 +167,11 @@ def _plan_summary(planner: Planner, move, cpu: float, wall: float) -> dict:
 
 
 def _child(spec: dict, summary: Path) -> None:
-    """Plan in this (fresh) process, MUMPS or IPOPT printing to stdout; the summary as JSON."""
+    """Plan in this (fresh) process, MUMPS or IPOPT printing to stdout; the summary as JSON.
+
+    The process keeps freed memory as the ``flexmotion`` command's does
+    (:mod:`flexmotion.allocator`), so MUMPS's workspaces are not faulted in afresh."""
+    keep_freed_memory()
     params, limits = reference_parameters()
     cpu, wall = time.process_time(), time.perf_counter()
     planner = Planner(params, limits, mesh=MeshOptions(refine=spec["refine"]),
