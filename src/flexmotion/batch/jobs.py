@@ -84,10 +84,11 @@ def build_models(plan):
     return robot, rigid, limits
 
 
-def _move(task: Task):
+def _move(move):
+    """The planner's Move of a batch move (its start and goal poses)."""
     from flexmotion.planning.config import Move
 
-    return Move(start=task.move.start, goal=task.move.goal)
+    return Move(start=move.start, goal=move.goal)
 
 
 class _RobotJob:
@@ -128,7 +129,7 @@ class EstimateJob(_RobotJob):
         from flexmotion.planning.verify import derived_quantities, limit_ratios
 
         robot, rigid, limits = self.models()
-        guess = quintic_guess(robot, rigid, _move(task), limits, n_t=ESTIMATE_SAMPLES)
+        guess = quintic_guess(robot, rigid, _move(task.move), limits, n_t=ESTIMATE_SAMPLES)
         samples = {"tau": guess.tau, "u": guess.u,
                    **derived_quantities(robot, guess.q, guess.qd)}
         ratios = {k: float(v.max()) for k, v in limit_ratios(robot, limits, samples).items()}
@@ -181,13 +182,11 @@ class PlanJob(_RobotJob):
         its cost is unknown).
         """
         from flexmotion.errors import FlexmotionError
-        from flexmotion.planning.config import Move
         from flexmotion.planning.guess import quintic_duration
 
         robot, rigid, limits = self.models()
         try:
-            return quintic_duration(robot, rigid, Move(start=move.start, goal=move.goal),
-                                    limits)[0]
+            return quintic_duration(robot, rigid, _move(move), limits)[0]
         except (FlexmotionError, ValueError, ArithmeticError):
             return float("inf")
 
