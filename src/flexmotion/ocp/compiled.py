@@ -414,7 +414,8 @@ class BackgroundCompile:
     """
 
     def __init__(
-        self, functions: Sequence[ca.Function], *, key: str, compiler: str, flags: Sequence[str]
+        self, functions: Sequence[ca.Function], *, key: str, compiler: str, flags: Sequence[str],
+        finish_at_exit: bool = False,
     ):
         self._functions = tuple(functions)
         self._key, self._compiler, self._flags = key, compiler, tuple(flags)
@@ -429,7 +430,7 @@ class BackgroundCompile:
         self.elapsed = 0.0
         self._started = time.perf_counter()
         self._owner = os.getpid()
-        self.finish_at_exit = False  # wait for the compiler at exit (_abandon)
+        self.finish_at_exit = finish_at_exit  # wait for the compiler at exit (_abandon)
         if key:
             self._result = load_cached(self._functions, key)
             if self._result is not None:
@@ -597,6 +598,7 @@ def start_compile(
     compiler: str | None,
     flags: Sequence[str],
     key: str | None = None,
+    finish_at_exit: bool = False,
 ) -> BackgroundCompile:
     """Start compiling ``functions`` into one cached library, without waiting.
 
@@ -610,6 +612,9 @@ def start_compile(
         Compiler flags, e.g. ``("-O0",)``.
     key : str, optional
         :func:`cache_key` of these arguments, if already computed.
+    finish_at_exit : bool
+        An exiting process waits up to :data:`UPGRADE_EXIT_WAIT` s for this compile before
+        killing it (not after a Ctrl-C).
 
     Returns
     -------
@@ -621,7 +626,8 @@ def start_compile(
         key = ""
     elif key is None:
         key = cache_key(functions, compiler=compiler, flags=flags)
-    return BackgroundCompile(functions, key=key, compiler=compiler or "", flags=flags)
+    return BackgroundCompile(functions, key=key, compiler=compiler or "", flags=flags,
+                             finish_at_exit=finish_at_exit)
 
 
 @atexit.register

@@ -89,7 +89,7 @@ class Library:
         if worth and self._upgradable:  # a mesh worth compiling: the plan is a long one
             self._upgradable = False
             self.upgrading = start_compile(
-                self.originals, compiler=compiler, flags=upgrade, key=self._upgrade_key
+                self.originals, compiler=compiler, flags=upgrade, key=self._upgrade_key,
+                finish_at_exit=True,
             )
-            self.upgrading.finish_at_exit = True
         return self.compiled or None
