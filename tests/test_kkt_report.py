@@ -23,8 +23,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.kkt import parse_ipopt_timers, parse_mumps_report, plan_with_report  # noqa: E402
 
 
-def test_mumps_report_matches_the_nlp_and_the_inertia_ipopt_requires():
-    summary, text = plan_with_report({}, refine=False)
+@pytest.fixture(scope="module")
+def planner_report():
+    """(summary, MUMPS's report) of the paper's 6 x 10 plan with the planner's settings."""
+    return plan_with_report({}, refine=False)
+
+
+def test_mumps_report_matches_the_nlp_and_the_inertia_ipopt_requires(planner_report):
+    summary, text = planner_report
     assert summary["nlp_success"]
     sizes = summary["sizes"]
     analyses = parse_mumps_report(text)
@@ -50,8 +56,8 @@ def test_ipopt_timers_are_parts_of_the_solve_and_the_process():
 
 @pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
                     reason="the MUMPS wrapper needs a C compiler")
-def test_compressed_ordering_reaches_mumps_and_keeps_the_optimum():
-    plain, plain_text = plan_with_report({}, refine=False)
+def test_compressed_ordering_reaches_mumps_and_keeps_the_optimum(planner_report):
+    plain, plain_text = planner_report
     paired, paired_text = plan_with_report({}, refine=False, icntl={12: 2})
     (before,) = parse_mumps_report(plain_text)
     (after,) = parse_mumps_report(paired_text)

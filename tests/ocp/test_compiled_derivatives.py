@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import gc
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import casadi as ca
@@ -277,9 +279,6 @@ def test_a_short_process_finishes_the_optimised_tier_at_exit(interrupted, _own_c
     # A process that starts the optimised tier and ends before gcc waits for it at exit, so
     # the tier lands once instead of being killed in every short process; after a Ctrl-C it
     # does not wait (the compile is killed, nothing half-written is left).
-    import subprocess
-    import sys
-
     cache = tmp_path / "cache"
     monkeypatch.setattr(derivatives, "JIT_MIN_WORK", 0)
     _transcribe(_problem(), ocp.Mesh.uniform(3, 4))  # the quick tier, in this process
